@@ -215,7 +215,9 @@ pub fn damping(
             "analyze damping: found neither --gear-ratio nor --wheel-radius, expected at least one range A..B".into(),
         ));
     }
-    crate::out::prepare_dir(out, force)?;
+    let dir = crate::outdir::OutDir::claim(out, force, crate::outdir::Mode::Replace, &[file])?;
+    let staging = dir.staging()?;
+    let mut report = Vec::new();
     let robot = s.robot;
     let kp = s.controller.kp;
     for (vary, range) in sweeps {
@@ -252,7 +254,8 @@ pub fn damping(
             Vary::WheelRadius => robot.wheel_radius,
         };
         let name = format!("damping_{}", vary.name());
-        let csv_path = out.join(format!("{name}.csv"));
+        let csv_path = staging.path().join(format!("{name}.csv"));
+        let shown_csv = out.join(format!("{name}.csv"));
         let write = || -> anyhow::Result<()> {
             let mut w = csv::Writer::from_path(&csv_path)?;
             w.write_record(csv_header())?;
@@ -268,28 +271,32 @@ pub fn damping(
                 crossing,
                 nominal,
             };
-            crate::plots::png_and_svg(out, &name, (1000, 1050), &fig)
+            crate::plots::png_and_svg(staging.path(), &name, (1000, 1050), &fig)
         };
         crate::plots::guarded("the damping analysis", write)
-            .with_context(|| format!("writing {}", csv_path.display()))
+            .with_context(|| format!("writing {}", shown_csv.display()))
             .map_err(|e| Failure::Run(format!("{e:#}")))?;
-        match crossing {
-            Some(c) => println!(
+        report.push(match crossing {
+            Some(c) => format!(
                 "{}: energy shaping alone (K_d = 0) gives zeta >= {target} on every axis for {} {} {c:.6}; the scenario's value is {nominal} -> {}",
-                s.name,
+                omnipbc_sim::text::quoted(&s.name),
                 vary.name(),
                 if matches!(vary, Vary::GearRatio) { ">=" } else { "<=" },
-                csv_path.display()
+                shown_csv.display()
             ),
-            None => println!(
+            None => format!(
                 "{}: zeta does not cross {target} for {} in [{}, {}] -> {}",
-                s.name,
+                omnipbc_sim::text::quoted(&s.name),
                 vary.name(),
                 range.lo,
                 range.hi,
-                csv_path.display()
+                shown_csv.display()
             ),
-        }
+        });
+    }
+    dir.place(staging)?;
+    for line in report {
+        println!("{line}");
     }
     Ok(())
 }

@@ -3,7 +3,8 @@
 //! `errors` and `voltages` (PNG and SVG), and each run's `timeseries.csv` and `metrics.json`
 //! under `DIR/<kind>/`; atomically, like `run`.
 
-use crate::out::{check_out, commit, load, make_tmp, sibling, write_files};
+use crate::out::{load, write_files};
+use crate::outdir::OutDir;
 use crate::plots::{self, line_panel, Series};
 use crate::Failure;
 use anyhow::Result;
@@ -13,6 +14,7 @@ use omnipbc_sim::metrics::tracking_error;
 use omnipbc_sim::report::{self, Run};
 use omnipbc_sim::scenario::{ControllerKind, ControllerSpec};
 use omnipbc_sim::sim::Record;
+use omnipbc_sim::text::quoted_path;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use serde::Serialize;
@@ -317,7 +319,7 @@ pub fn compare(
 ) -> Result<(), Failure> {
     let scenario = load(file)?;
     let kinds = parse_controllers(controllers)?;
-    check_out(out, force)?;
+    let dir = OutDir::claim(out, force, crate::outdir::Mode::Replace, &[file])?;
     let model = Model::new(scenario.robot)
         .map_err(|e| Failure::Input(format!("{}: {e}", file.display())))?;
     let windows = compare::windows(&scenario);
@@ -344,9 +346,8 @@ pub fn compare(
         controllers: gains,
         rows,
     };
-    let tmp = make_tmp(out)?;
-    if let Err(e) = write_all(&tmp, &doc, &runs, plot) {
-        let _ = fs::remove_dir_all(&tmp);
+    let staging = dir.staging()?;
+    if let Err(e) = write_all(staging.path(), &doc, &runs, plot) {
         return Err(Failure::Run(format!("writing the results failed: {e}")));
     }
     let failed: Vec<String> = doc
@@ -355,29 +356,27 @@ pub fn compare(
         .filter_map(|g| g.failure.as_ref().map(|f| format!("{}: {f}", g.controller)))
         .collect();
     if failed.is_empty() {
-        commit(&tmp, out).map_err(|e| {
-            let _ = fs::remove_dir_all(&tmp);
-            Failure::Run(e)
-        })?;
+        dir.place(staging)?;
+        if let Some(note) = dir.stale_partial() {
+            eprintln!("{note}");
+        }
         print!("{}", markdown(&doc));
-        println!("-> {}", out.display());
+        println!("-> {}", quoted_path(out));
         Ok(())
     } else {
-        let partial = sibling(out, ".partial");
         let note = format!(
             "PARTIAL RESULTS: in the comparison of {}, these runs stopped early:\n{}\n",
-            file.display(),
+            quoted_path(file),
             failed.join("\n")
         );
-        let _ = fs::write(tmp.join("PARTIAL.txt"), &note);
-        let kept = commit(&tmp, &partial);
-        let _ = fs::remove_dir_all(&tmp);
+        let _ = fs::write(staging.path().join("PARTIAL.txt"), &note);
+        let kept = dir.place_partial(staging);
         Err(Failure::Run(format!(
             "{}: {}; {}",
-            file.display(),
+            quoted_path(file),
             failed.join("; "),
             match kept {
-                Ok(()) => format!("the results are in {} (marked partial)", partial.display()),
+                Ok(p) => format!("the results are in {} (marked partial)", quoted_path(&p)),
                 Err(e) => format!("the partial results could not be kept: {e}"),
             }
         )))

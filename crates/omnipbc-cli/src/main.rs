@@ -6,6 +6,7 @@ mod compare;
 mod energy_plot;
 mod model_cmd;
 mod out;
+mod outdir;
 mod plots;
 mod ranges;
 mod sweep_cmd;
@@ -35,7 +36,7 @@ enum Command {
         /// The output directory (created; must not exist or be empty unless --force).
         #[arg(long)]
         out: PathBuf,
-        /// Replace an existing non-empty output directory.
+        /// Replace an existing non-empty output directory (only an earlier omnipbc output).
         #[arg(long)]
         force: bool,
         /// Skip the plots (CSV and JSON only).
@@ -53,7 +54,7 @@ enum Command {
         /// The output directory (created; must not exist or be empty unless --force).
         #[arg(long)]
         out: PathBuf,
-        /// Replace an existing non-empty output directory.
+        /// Replace an existing non-empty output directory (only an earlier omnipbc output).
         #[arg(long)]
         force: bool,
         /// Skip the plots.
@@ -87,8 +88,12 @@ enum Command {
         /// The shard directories (each with spec.json and results.csv).
         #[arg(required = true)]
         dirs: Vec<PathBuf>,
+        /// The output directory (created; must not exist or be empty unless --force).
         #[arg(long)]
         out: PathBuf,
+        /// Replace an existing non-empty output directory (only an earlier omnipbc output).
+        #[arg(long)]
+        force: bool,
         #[arg(long)]
         no_plots: bool,
     },
@@ -122,8 +127,9 @@ fn main() -> ExitCode {
         Command::SweepMerge {
             dirs,
             out,
+            force,
             no_plots,
-        } => sweep_cmd::merge(&dirs, &out, !no_plots),
+        } => sweep_cmd::merge(&dirs, &out, force, !no_plots),
         Command::Compare {
             file,
             controllers,

@@ -5,6 +5,7 @@ use crate::ranges::parse_range;
 use crate::{sweep_plots, Failure};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use omnipbc_sim::sweep::{self, Axis, Options, Prepared, Sampling, Shard, SweepError, SweepSpec};
+use omnipbc_sim::text::quoted_path;
 use std::fs;
 use std::path::{Path, PathBuf};
 
@@ -161,6 +162,15 @@ pub fn sweep(a: SweepCli) -> Result<(), Failure> {
         seed_key: a.seed_key,
     };
     let prep = Prepared::new(spec).map_err(failure)?;
+    let claim = crate::outdir::OutDir::claim(
+        &a.out,
+        a.force,
+        crate::outdir::Mode::Resume {
+            resume_file: sweep::SPEC_FILE,
+        },
+        &[&a.file],
+    )?;
+    let dir = claim.in_place()?;
     let shard_runs = (0..prep.spec.total_runs())
         .filter(|i| shard.contains(*i))
         .count();
@@ -170,7 +180,7 @@ pub fn sweep(a: SweepCli) -> Result<(), Failure> {
     {
         bar.set_style(style);
     }
-    let already = fs::read_to_string(sweep::journal_path(&a.out))
+    let already = fs::read_to_string(sweep::journal_path(dir))
         .map(|t| t.lines().count().saturating_sub(1))
         .unwrap_or(0);
     if !a.force {
@@ -179,7 +189,7 @@ pub fn sweep(a: SweepCli) -> Result<(), Failure> {
     let on_row = || bar.inc(1);
     let progress = sweep::execute(
         &prep,
-        &a.out,
+        dir,
         &Options {
             shard,
             threads: a.threads,
@@ -198,24 +208,28 @@ pub fn sweep(a: SweepCli) -> Result<(), Failure> {
         shard.count,
         progress.resumed,
         progress.ran,
-        sweep::results_path(&a.out).display()
+        quoted_path(&sweep::results_path(&a.out))
     );
     if !a.no_plots && progress.complete && shard == Shard::ALL {
-        sweep_plots::write(&a.out, &prep.spec).map_err(|e| Failure::Run(format!("{e:#}")))?;
+        sweep_plots::write(dir, &prep.spec).map_err(|e| Failure::Run(format!("{e:#}")))?;
     }
     Ok(())
 }
 
-pub fn merge(dirs: &[PathBuf], out: &Path, plots: bool) -> Result<(), Failure> {
-    let spec = sweep::merge(dirs, out).map_err(failure)?;
+pub fn merge(dirs: &[PathBuf], out: &Path, force: bool, plots: bool) -> Result<(), Failure> {
+    let inputs: Vec<&Path> = dirs.iter().map(PathBuf::as_path).collect();
+    let claim = crate::outdir::OutDir::claim(out, force, crate::outdir::Mode::Replace, &inputs)?;
+    let staging = claim.staging()?;
+    let spec = sweep::merge(dirs, staging.path()).map_err(failure)?;
+    if plots {
+        sweep_plots::write(staging.path(), &spec).map_err(|e| Failure::Run(format!("{e:#}")))?;
+    }
+    claim.place(staging)?;
     println!(
         "merged {} shards, {} runs -> {}",
         dirs.len(),
         spec.total_runs(),
-        sweep::results_path(out).display()
+        quoted_path(&sweep::results_path(out))
     );
-    if plots {
-        sweep_plots::write(out, &spec).map_err(|e| Failure::Run(format!("{e:#}")))?;
-    }
     Ok(())
 }

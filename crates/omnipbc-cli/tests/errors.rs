@@ -578,7 +578,7 @@ fn every_class_of_bad_input_exits_2_names_key_found_expected_and_writes_nothing(
         tmp.path(),
         "--out out",
         "found a non-empty directory",
-        "pass --force to replace it",
+        "pass --force to replace an earlier omnipbc output",
         &mut failures,
         &mut messages,
     );

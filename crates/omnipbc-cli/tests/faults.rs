@@ -91,8 +91,9 @@ fn unstable_sampled_loop_warns_then_fails_with_partial_output() {
     assert!(err.contains("the state diverged"), "{err}");
     assert_partial(tmp.path(), &o, 30.0);
 
-    // A later successful run into the same --out removes the stale partial output.
-    let o = run_text(tmp.path(), &paper(), &[]);
+    // A later successful run into the same --out with --force removes the stale partial
+    // output (without --force it is kept: tests/outdir.rs).
+    let o = run_text(tmp.path(), &paper(), &["--force"]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     assert_eq!(listing(tmp.path()), ["out", "s.toml"]);
 }
@@ -202,6 +203,8 @@ fn force_replaces_a_non_empty_out_only_with_a_complete_run() {
     let tmp = tempfile::tempdir().expect("tempdir");
     std::fs::create_dir(tmp.path().join("out")).expect("mkdir");
     std::fs::write(tmp.path().join("out/old.txt"), "old").expect("write");
+    // An earlier omnipbc output (its marker): --force may replace only such a directory.
+    std::fs::write(tmp.path().join("out").join(common::MARKER), "").expect("marker");
     // A failing run with --force leaves the old directory as it was.
     let unstable = edit(
         &edit(&paper(), "kp = ", "kp = [1e5, 1e5, 1e5]"),

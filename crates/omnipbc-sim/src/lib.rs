@@ -18,6 +18,7 @@ pub mod scenario;
 pub mod sim;
 pub mod stability;
 pub mod sweep;
+pub mod text;
 pub mod wheels;
 pub mod wheels_report;
 

@@ -68,8 +68,11 @@ pub enum Sampling {
     LatinHypercube { runs: usize },
 }
 
-/// A whole sweep; equal specs give equal rows.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+/// A whole sweep; equal specs give equal rows. Equality leaves out `file`, which is only
+/// the base scenario's name for messages: a sweep resumed with its file spelled another
+/// way (relative, absolute, `./s.toml`) or moved is the same sweep, since `base` holds the
+/// text that the runs are made of.
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct SweepSpec {
     /// The base scenario's file name (for messages) and text.
     pub file: String,
@@ -79,6 +82,24 @@ pub struct SweepSpec {
     pub seed: u64,
     /// A key that receives each run's seed (for scenarios with random parts), if any.
     pub seed_key: Option<String>,
+}
+
+impl PartialEq for SweepSpec {
+    fn eq(&self, other: &Self) -> bool {
+        let SweepSpec {
+            file: _,
+            base,
+            axes,
+            sampling,
+            seed,
+            seed_key,
+        } = self;
+        *base == other.base
+            && *axes == other.axes
+            && *sampling == other.sampling
+            && *seed == other.seed
+            && *seed_key == other.seed_key
+    }
 }
 
 /// Which runs this process does: run `i` belongs to shard `i % count`.
@@ -516,10 +537,17 @@ fn read_journal(path: &Path, header: &str) -> Result<BTreeMap<usize, String>, Sw
     Ok(rows)
 }
 
+/// Writes `text` to `path` through `path.tmp`, which is removed if writing fails (a full
+/// disk must not leave it behind).
 fn write_atomic(path: &Path, text: &str) -> Result<(), SweepError> {
     let tmp = path.with_extension("tmp");
-    fs::write(&tmp, text).map_err(|e| io(&tmp, e))?;
-    fs::rename(&tmp, path).map_err(|e| io(path, e))
+    let written = fs::write(&tmp, text)
+        .map_err(|e| io(&tmp, e))
+        .and_then(|()| fs::rename(&tmp, path).map_err(|e| io(path, e)));
+    if written.is_err() {
+        let _ = fs::remove_file(&tmp);
+    }
+    written
 }
 
 /// The journal, spec and results paths of a sweep directory.
@@ -529,8 +557,11 @@ pub fn journal_path(dir: &Path) -> PathBuf {
 pub fn results_path(dir: &Path) -> PathBuf {
     dir.join("results.csv")
 }
+/// The file that identifies a sweep directory (its spec and shard).
+pub const SPEC_FILE: &str = "spec.json";
+
 fn spec_path(dir: &Path) -> PathBuf {
-    dir.join("spec.json")
+    dir.join(SPEC_FILE)
 }
 
 /// Runs (or resumes) the shard of a sweep in `dir`.
@@ -842,6 +873,21 @@ mod tests {
 
     fn results(dir: &Path) -> String {
         fs::read_to_string(results_path(dir)).expect("results.csv")
+    }
+
+    /// Issue "never lose a user's files", defect 9: a sweep whose results could not be
+    /// written left `results.tmp` behind. A target that cannot be replaced (a non-empty
+    /// directory in its place) stands for the failing write.
+    #[test]
+    fn a_failed_atomic_write_leaves_no_temporary_file() {
+        let tmp = std::env::temp_dir().join(format!("omnipbc-atomic-{}", std::process::id()));
+        let _ = fs::remove_dir_all(&tmp);
+        let target = tmp.join("results.csv");
+        fs::create_dir_all(target.join("in-the-way")).expect("mkdir");
+        assert!(write_atomic(&target, "a,b\n").is_err());
+        assert!(!tmp.join("results.tmp").exists());
+        assert!(target.join("in-the-way").is_dir());
+        let _ = fs::remove_dir_all(&tmp);
     }
 
     #[test]

@@ -552,7 +552,7 @@ impl Plant for WheelsPlant {
                 let excess = hold[i].abs() - fr.breakaway;
                 if mode.friction[i] == WheelFriction::Stuck
                     && excess > 0.0
-                    && worst.map_or(true, |(_, e)| excess > e)
+                    && worst.is_none_or(|(_, e)| excess > e)
                 {
                     worst = Some((i, excess));
                 }

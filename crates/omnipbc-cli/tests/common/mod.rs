@@ -60,11 +60,17 @@ pub fn run_file(file: &Path, out: &Path, extra: &[&str]) -> Output {
         .expect("run omnipbc")
 }
 
-/// The names in `dir`, sorted.
+/// The marker file omnipbc writes into every output directory (docs/errors.md, "Output
+/// directories"), spelled here independently of the code.
+pub const MARKER: &str = ".omnipbc-output";
+
+/// The names in `dir`, sorted, without the marker file (tests of the marker look for it
+/// themselves).
 pub fn listing(dir: &Path) -> Vec<String> {
     let mut v: Vec<String> = std::fs::read_dir(dir)
         .expect("read dir")
         .map(|e| e.expect("entry").file_name().to_string_lossy().into_owned())
+        .filter(|n| n != MARKER)
         .collect();
     v.sort();
     v
