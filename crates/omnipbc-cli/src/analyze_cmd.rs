@@ -182,6 +182,9 @@ fn plot<DB: DrawingBackend>(
     root.present().map_err(err)
 }
 
+/// The most points of a damping analysis (each is a few numbers; a million is a 100 MB CSV).
+pub const MAX_POINTS: usize = 1_000_000;
+
 #[allow(clippy::too_many_arguments)]
 pub fn damping(
     file: &Path,
@@ -198,9 +201,9 @@ pub fn damping(
             "--target-damping-ratio: found {target}, expected a finite number > 0"
         )));
     }
-    if points < 2 {
+    if !(2..=MAX_POINTS).contains(&points) {
         return Err(Failure::Input(format!(
-            "--points: found {points}, expected at least 2"
+            "--points: found {points}, expected 2 to {MAX_POINTS}"
         )));
     }
     let mut sweeps: Vec<(Vary, Range)> = Vec::new();

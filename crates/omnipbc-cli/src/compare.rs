@@ -120,7 +120,11 @@ fn gains_doc(spec: &ControllerSpec, source: GainSource, model: &Model<f64>, run:
 
 fn markdown(doc: &CompareDoc<'_>) -> String {
     let mut s = String::new();
-    let _ = writeln!(s, "# Comparison: {}\n", doc.scenario);
+    let _ = writeln!(
+        s,
+        "# Comparison: {}\n",
+        omnipbc_sim::text::quoted(doc.scenario)
+    );
     let _ = writeln!(
         s,
         "Sample time {} s. Sensor noise (1 sigma): pose {:?}, velocity {:?}, seed {}.\n",

@@ -205,7 +205,11 @@ pub fn model(
         println!("{}", serde_json::to_string_pretty(&doc).unwrap_or_default());
         return Ok(());
     }
-    println!("model of {} ({})", s.name, file.display());
+    println!(
+        "model of {} ({})",
+        omnipbc_sim::text::quoted(&s.name),
+        omnipbc_sim::text::quoted_path(file)
+    );
     println!(
         "  beta0 = n^2 I_0 / r^2             = {:.6} kg",
         model.beta0()

@@ -277,8 +277,8 @@ fn text_cases() -> Vec<Case> {
             "duration-not-multiple",
             e("duration = ", "duration = 30.005"),
             "duration",
-            "30.005 s (3000.500000 samples of 0.01 s)",
-            "a whole multiple of the sample time",
+            "30.005 s (3000.5 samples of 0.01 s)",
+            "a whole multiple (at least 1) of the sample time",
         ),
         case(
             "window-outside",
@@ -420,6 +420,49 @@ fn text_cases() -> Vec<Case> {
             "(syntax)",
             "found duplicate key `mass`",
             "expected valid TOML",
+        ),
+        // Issue "never lose a user's files", defect 5: a sample time 1e6 times the duration
+        // gave one row and null metrics.
+        case(
+            "sample-time-beyond-duration",
+            e("sample_time = ", "sample_time = 3e7"),
+            "duration",
+            "(1e-6 samples of 30000000 s)",
+            "a whole multiple (at least 1) of the sample time",
+        ),
+        // Defect 6: a heading of 1e300 ran "complete" with a zero heading error.
+        case(
+            "heading-beyond-bound",
+            e("pose = ", "pose = [0.8, 0.0, 1e300]"),
+            "initial.pose",
+            "a heading of 1e300 rad",
+            "a heading within 1e6 rad",
+        ),
+        case(
+            "reference-heading-beyond-bound",
+            e("rate = ", "rate = 1e300"),
+            "trajectory",
+            "q_d = [",
+            "a heading within 1e6 rad",
+        ),
+        // Defect 8: a kind with control characters was echoed raw, forging a line.
+        case(
+            "control-characters",
+            e(
+                "kind = \"circle\"",
+                "kind = \"circ\\u001b[2J\\nerror: forged line\"",
+            ),
+            "trajectory.kind",
+            "found \"circ\\u{1b}[2J\\nerror: forged line\"",
+            "expected one of \"circle\"",
+        ),
+        // Defect 11: serde's words ("found map, expected u32").
+        case(
+            "table-for-a-number",
+            e("mass = ", "mass = { kg = 33.0 }"),
+            "robot.mass",
+            "found a table",
+            "expected a number",
         ),
     ]
 }

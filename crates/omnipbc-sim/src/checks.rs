@@ -34,6 +34,14 @@ pub const DOPRI5_STABILITY_LIMIT: f64 = 3.3;
 /// RK4's stability interval on the negative real axis: `|1 + z + z^2/2 + z^3/6 + z^4/24| <= 1`
 /// for `z in [-2.785, 0]`.
 pub const RK4_STABILITY_LIMIT: f64 = 2.785;
+/// The largest heading, rad, that a reference or an initial pose may reach: f64 resolves
+/// angles near 1e6 rad to 1.2e-10 rad, far below any tracking error a run reports; at 1e300
+/// rad the heading error `theta - theta_d` is all round-off (a robot that never moved was
+/// reported with zero error).
+pub const MAX_ANGLE_RAD: f64 = 1e6;
+/// The largest distance from the origin, m, that a reference may reach (likewise: 1e9 m
+/// resolves to 1.2e-7 m).
+pub const MAX_POSITION_M: f64 = 1e9;
 /// The most samples of the reference the voltage check evaluates.
 const MAX_VOLTAGE_SAMPLES: usize = 100_000;
 
@@ -200,6 +208,15 @@ fn size_limits(s: &Scenario, model: &Model<f64>) -> Result<(), Issue> {
 /// stop at t = 0.
 fn initial_error(s: &Scenario) -> Result<(), Issue> {
     let r0 = s.reference.sample(0.0);
+    if let Some(p) = s.initial_pose.filter(|p| p[2].abs() > MAX_ANGLE_RAD) {
+        return Err(Issue {
+            key: "initial.pose".into(),
+            found: format!("a heading of {} rad", num(p[2])),
+            expected: format!(
+                "a heading within {MAX_ANGLE_RAD:e} rad (where the arithmetic still resolves a heading error)"
+            ),
+        });
+    }
     if let Some(p) = s.initial_pose {
         let e = (p[0] - r0.q.x).hypot(p[1] - r0.q.y);
         if e.is_nan() || e > MAX_TRACKING_ERROR_M {
@@ -278,6 +295,21 @@ fn check_times(s: &Scenario) -> impl Iterator<Item = f64> + '_ {
 fn reference_finite(s: &Scenario) -> Result<(), Issue> {
     for t in check_times(s) {
         let r = s.reference.sample(t);
+        if r.q.x.abs().max(r.q.y.abs()) > MAX_POSITION_M || r.q.z.abs() > MAX_ANGLE_RAD {
+            return Err(Issue {
+                key: "trajectory".into(),
+                found: format!(
+                    "a reference with q_d = [{}, {}, {}] at t = {} s",
+                    num(r.q.x),
+                    num(r.q.y),
+                    num(r.q.z),
+                    num(t)
+                ),
+                expected: format!(
+                    "a reference within {MAX_POSITION_M:e} m of the origin and a heading within {MAX_ANGLE_RAD:e} rad, where the arithmetic still resolves errors (check radius, size, velocity, heading value and rate)"
+                ),
+            });
+        }
         let parts = [("q_d", r.q), ("q_d'", r.q_dot), ("q_d''", r.q_ddot)];
         if let Some((name, v)) = parts.iter().find(|(_, v)| !v.iter().all(|x| x.is_finite())) {
             return Err(Issue {

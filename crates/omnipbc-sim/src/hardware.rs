@@ -206,7 +206,7 @@ pub(crate) fn wheels_model(
         other => {
             return Err(ctx.invalid(
                 "plant.contact",
-                format!("\"{other}\""),
+                format!("{other:?}"),
                 "one of \"average\", \"switched\"",
             ))
         }
@@ -423,7 +423,7 @@ pub(crate) fn measurement(
         }
         other => Err(ctx.invalid(
             "measurement.kind",
-            format!("\"{other}\""),
+            format!("{other:?}"),
             "one of \"ideal\", \"odometry\"",
         )),
     }

@@ -524,14 +524,7 @@ fn nonnegative_all(ctx: &Ctx<'_>, key: &str, v: [f64; 3]) -> Result<[f64; 3], Sc
 }
 
 /// A number as a message shows it: exponent notation when plain notation would be long.
-pub(crate) fn num(v: f64) -> String {
-    let a = v.abs();
-    if a != 0.0 && a.is_finite() && !(1e-4..1e15).contains(&a) {
-        format!("{v:e}")
-    } else {
-        format!("{v}")
-    }
-}
+pub(crate) use crate::text::num;
 
 fn describe<T: fmt::Debug>(v: &T) -> String {
     format!("{v:?}")
@@ -540,7 +533,7 @@ fn describe<T: fmt::Debug>(v: &T) -> String {
 impl Scenario {
     /// Reads and validates a scenario file.
     pub fn load(path: &std::path::Path) -> Result<(Scenario, Vec<Warning>), ScenarioError> {
-        let file = path.display().to_string();
+        let file = crate::text::quoted_path(path);
         let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Io {
             file: file.clone(),
             source,
@@ -569,6 +562,22 @@ impl Scenario {
 }
 
 /// A serde or TOML error as `key: found .., expected ..`.
+/// serde's words for TOML's: `map` is a table, `sequence` an array, `u32`/`f64` numbers
+/// (the "found map, expected u32" a user cannot act on).
+fn plain_words(s: &str) -> String {
+    match s.trim() {
+        "f64" | "f32" => "a number".into(),
+        "u8" | "u16" | "u32" | "u64" | "usize" => "a whole number >= 0".into(),
+        "i8" | "i16" | "i32" | "i64" | "isize" => "a whole number".into(),
+        "a sequence" => "an array".into(),
+        "sequence" => "an array".into(),
+        "map" | "a map" => "a table".into(),
+        "a boolean" | "bool" => "true or false".into(),
+        "a string" | "string" => "a string".into(),
+        other => other.replace("a sequence", "an array"),
+    }
+}
+
 fn serde_error(file: &str, path: &str, msg: &str, place: &str) -> ScenarioError {
     let top = path == "." || path.is_empty();
     let invalid = |key: String, found: String, expected: String| ScenarioError::Invalid {
@@ -620,13 +629,9 @@ fn serde_error(file: &str, path: &str, msg: &str, place: &str) -> ScenarioError 
                 let found = if prefix == "invalid length " {
                     format!("an array of {found} values")
                 } else {
-                    found.to_string()
+                    plain_words(found)
                 };
-                let expected = match expected {
-                    "f64" => "a number".to_string(),
-                    "a sequence" => "an array".to_string(),
-                    e => e.to_string(),
-                };
+                let expected = plain_words(expected);
                 return invalid(key, found, expected);
             }
         }
@@ -884,7 +889,7 @@ fn validate(raw: RawScenario, ctx: &Ctx<'_>) -> Result<(Scenario, Vec<Warning>),
         other => {
             return Err(ctx.invalid(
                 "trajectory.kind",
-                format!("\"{other}\""),
+                describe(&other),
                 "one of \"circle\", \"lemniscate\", \"line\", \"hold\"",
             ))
         }
@@ -954,7 +959,7 @@ fn validate(raw: RawScenario, ctx: &Ctx<'_>) -> Result<(Scenario, Vec<Warning>),
                 other => {
                     return Err(ctx.invalid(
                         "trajectory.heading.kind",
-                        format!("\"{other}\""),
+                        describe(&other),
                         "one of \"ramp\", \"constant\"",
                     ))
                 }
@@ -1077,7 +1082,7 @@ fn validate(raw: RawScenario, ctx: &Ctx<'_>) -> Result<(Scenario, Vec<Warning>),
         other => {
             return Err(ctx.invalid(
                 "plant.model",
-                format!("\"{other}\""),
+                describe(&other),
                 "one of \"nominal\", \"wheels\"",
             ))
         }
@@ -1143,7 +1148,7 @@ fn validate(raw: RawScenario, ctx: &Ctx<'_>) -> Result<(Scenario, Vec<Warning>),
         other => {
             return Err(ctx.invalid(
                 "plant.integrator",
-                format!("\"{other}\""),
+                describe(&other),
                 "one of \"rk4\", \"dopri5\"",
             ))
         }
@@ -1156,12 +1161,15 @@ fn validate(raw: RawScenario, ctx: &Ctx<'_>) -> Result<(Scenario, Vec<Warning>),
     } else {
         CONTINUOUS_OUTPUT_INTERVAL
     };
+    // A whole number of samples, at least one (a sample time of 1e6 times the duration
+    // made 1e-6 samples, which a tolerance relative to the count let through). The
+    // tolerance covers the round-off of `duration / row` (a few ulps) and nothing more.
     let rows = duration / row;
-    if (rows - rows.round()).abs() > 1e-6 * rows.max(1.0) {
+    if rows.round() < 1.0 || (rows - rows.round()).abs() > 1e-9 * rows.max(1.0) {
         return Err(ctx.invalid(
             "duration",
-            format!("{duration} s ({rows:.6} samples of {row} s)"),
-            "a whole multiple of the sample time, so that the last row is at t = duration",
+            format!("{} s ({} samples of {} s)", num(duration), num(rows), num(row)),
+            "a whole multiple (at least 1) of the sample time, so that the last row is at t = duration",
         ));
     }
 

@@ -236,12 +236,24 @@ pub fn set_key(root: &mut toml::Value, key: &str, x: f64) -> Result<(), String> 
     Err("an empty key".into())
 }
 
+/// The most runs one sweep may have (all shards together): the run points and, at the
+/// end, the rows (about 0.5 kB each) are held in memory, so 1e6 runs need about 0.5 GB.
+pub const MAX_RUNS: usize = 1_000_000;
+
 impl SweepSpec {
-    /// The number of runs.
+    /// The number of runs (after [`SweepSpec::check`], at most [`MAX_RUNS`]).
     pub fn total_runs(&self) -> usize {
+        self.checked_runs().unwrap_or(usize::MAX)
+    }
+
+    /// The number of runs, `None` if the grid's product overflows.
+    fn checked_runs(&self) -> Option<usize> {
         match self.sampling {
-            Sampling::Grid => self.axes.iter().map(|a| a.points).product(),
-            Sampling::LatinHypercube { runs } => runs,
+            Sampling::Grid => self
+                .axes
+                .iter()
+                .try_fold(1usize, |n, a| n.checked_mul(a.points)),
+            Sampling::LatinHypercube { runs } => Some(runs),
         }
     }
 
@@ -304,12 +316,34 @@ impl SweepSpec {
                 )));
             }
         }
-        if self.total_runs() == 0 {
-            return Err(SweepError::Input(
-                "found 0 runs, expected at least 1".into(),
-            ));
+        let (flag, count) = match self.sampling {
+            Sampling::Grid => (
+                "--set",
+                self.axes
+                    .iter()
+                    .map(|a| a.points.to_string())
+                    .collect::<Vec<_>>()
+                    .join(" x "),
+            ),
+            Sampling::LatinHypercube { runs } => ("--runs", runs.to_string()),
+        };
+        match self.checked_runs() {
+            Some(n) if (1..=MAX_RUNS).contains(&n) => Ok(()),
+            Some(n) => {
+                let product = if count == n.to_string() {
+                    count
+                } else {
+                    format!("{count} = {n}")
+                };
+                Err(SweepError::Input(format!(
+                    "{flag}: found {product} runs, expected 1 to {MAX_RUNS} (fewer points or runs, or several sweeps)"
+                )))
+            }
+            None => Err(SweepError::Input(format!(
+                "{flag}: found {count} runs, more than a {}-bit count holds, expected at most {MAX_RUNS}",
+                usize::BITS
+            ))),
         }
-        Ok(())
     }
 
     /// The number of `[metrics] windows` of the base scenario (keys cannot sweep them).

@@ -18,18 +18,26 @@ pub fn quoted_path(p: &Path) -> String {
     quoted(&p.display().to_string())
 }
 
-/// `x` in at most about a dozen characters: the shortest exact form when it is short
-/// (`0.01`, `185.7`), else scientific with five significant digits (`1.8774e19`).
-pub fn num(x: f64) -> String {
-    let plain = format!("{x}");
-    if plain.len() <= 12 {
-        return plain;
+/// `v` for a message: as Rust prints it for magnitudes in `[1e-4, 1e15)` (`0.01`, `185.7`,
+/// `2000000`), else in exact scientific form (`1e-12`, `1e300`), never hundreds of digits.
+pub fn num(v: f64) -> String {
+    let a = v.abs();
+    if a != 0.0 && a.is_finite() && !(1e-4..1e15).contains(&a) {
+        format!("{v:e}")
+    } else {
+        format!("{v}")
     }
-    let exact = format!("{x:e}");
-    if exact.len() <= 12 {
-        return exact;
+}
+
+/// `v` with `digits` decimals for a measured quantity (`3.9121`), in scientific form
+/// (`1.8774e19`) outside `[1e-4, 1e6)`.
+pub fn fixed(v: f64, digits: usize) -> String {
+    let a = v.abs();
+    if a != 0.0 && a.is_finite() && !(1e-4..1e6).contains(&a) {
+        format!("{v:.digits$e}")
+    } else {
+        format!("{v:.digits$}")
     }
-    format!("{x:.4e}")
 }
 
 #[cfg(test)]
@@ -52,8 +60,10 @@ mod tests {
         assert_eq!(num(185.7), "185.7");
         assert_eq!(num(1e300), "1e300");
         assert_eq!(num(0.000000000001), "1e-12");
-        assert_eq!(num(18773971801532953823.0), "1.8774e19");
         assert_eq!(num(2e6), "2000000");
         assert_eq!(num(f64::INFINITY), "inf");
+        assert_eq!(fixed(3.91214, 4), "3.9121");
+        assert_eq!(fixed(18773971801532953823.0, 4), "1.8774e19");
+        assert_eq!(fixed(0.0, 4), "0.0000");
     }
 }

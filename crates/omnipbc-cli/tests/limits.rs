@@ -1,0 +1,101 @@
+//! Counts and magnitudes are bounded before anything is allocated (docs/errors.md, "Limits"):
+//! the issue "never lose a user's files", defect 4, found `sweep --runs 100000000000`
+//! aborting on a 2.4 TB allocation (exit 134), `analyze damping --points 100000000000`
+//! aborting after creating DIR, and a grid whose size overflows wrapping to 5 runs.
+
+mod common;
+
+use common::{listing, paper, stderr, BIN};
+use std::process::Command;
+
+fn omnipbc(dir: &std::path::Path, args: &[&str]) -> std::process::Output {
+    std::fs::write(dir.join("s.toml"), paper()).expect("scenario");
+    Command::new(BIN)
+        .current_dir(dir)
+        .args(args)
+        .output()
+        .expect("run omnipbc")
+}
+
+#[test]
+fn counts_beyond_the_limits_are_refused_before_allocating() {
+    let cases: [(&[&str], &str); 4] = [
+        (
+            &[
+                "sweep",
+                "s.toml",
+                "--sample",
+                "plant.true.mass=30..36",
+                "--runs",
+                "100000000000",
+                "--out",
+                "out",
+            ],
+            "error: --runs: found 100000000000 runs, expected 1 to 1000000",
+        ),
+        (
+            // 3 x 6148914691236517207 = 2^64 + 5: wrapped to 5 runs before.
+            &[
+                "sweep",
+                "s.toml",
+                "--set",
+                "controller.kp[0]=1..2:3",
+                "--set",
+                "controller.kp[1]=1..2:6148914691236517207",
+                "--out",
+                "out",
+            ],
+            "error: --set: found 3 x 6148914691236517207 runs, more than a 64-bit count holds",
+        ),
+        (
+            &[
+                "sweep",
+                "s.toml",
+                "--set",
+                "controller.kp[0]=1..2:1001",
+                "--set",
+                "controller.kp[1]=1..2:1000",
+                "--out",
+                "out",
+            ],
+            "error: --set: found 1001 x 1000 = 1001000 runs, expected 1 to 1000000",
+        ),
+        (
+            &[
+                "analyze",
+                "damping",
+                "s.toml",
+                "--gear-ratio",
+                "1..300",
+                "--points",
+                "100000000000",
+                "--out",
+                "out",
+            ],
+            "error: --points: found 100000000000, expected 2 to 1000000",
+        ),
+    ];
+    for (args, msg) in cases {
+        let tmp = tempfile::tempdir().expect("tempdir");
+        let o = omnipbc(tmp.path(), args);
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.starts_with(msg), "{args:?}: {err}");
+        assert_eq!(listing(tmp.path()), ["s.toml"], "{args:?}: nothing written");
+    }
+    // A count inside the limits runs (one run: the lower end of 1 to 1e6).
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let o = omnipbc(
+        tmp.path(),
+        &[
+            "sweep",
+            "s.toml",
+            "--set",
+            "controller.kp[0]=20..20:1",
+            "--out",
+            "out",
+            "--no-plots",
+        ],
+    );
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+}
