@@ -9,9 +9,20 @@ use omnipbc_sim::text::quoted_path;
 use std::fs;
 use std::path::{Path, PathBuf};
 
+/// The library's error in the words of the command line: the flags the user typed.
 fn failure(e: SweepError) -> Failure {
     match e {
         SweepError::Io { .. } => Failure::Run(e.to_string()),
+        SweepError::NoAxes => Failure::Input(format!("{e} --set or --sample")),
+        SweepError::RunCount { grid, .. } => Failure::Input(format!(
+            "{}: {e} (fewer points or runs, or several sweeps)",
+            if grid { "--set" } else { "--runs" }
+        )),
+        SweepError::Shard { .. } => Failure::Input(format!("--shard: {e}")),
+        SweepError::Threads { .. } => Failure::Input(format!("--threads {e}")),
+        SweepError::DifferentSweep { .. } => {
+            Failure::Input(format!("{e} (pass --force to start over)"))
+        }
         _ => Failure::Input(e.to_string()),
     }
 }

@@ -45,7 +45,7 @@ fn counts_beyond_the_limits_are_refused_before_allocating() {
                 "--out",
                 "out",
             ],
-            "error: --set: found 3 x 6148914691236517207 runs, more than a 64-bit count holds",
+            "error: --set: found 3 x 6148914691236517207 runs, more than a 64-bit count holds, expected 1 to 1000000",
         ),
         (
             &[

@@ -14,6 +14,7 @@ pub mod ode;
 pub mod odometry;
 pub mod plant;
 pub mod report;
+pub mod rng;
 pub mod scenario;
 pub mod sim;
 pub mod stability;

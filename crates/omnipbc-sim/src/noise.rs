@@ -3,6 +3,7 @@
 //! noise until an encoder model replaces it ([`NoisySensor`] is an ordinary [`Sensor`]).
 
 use crate::plant::Plant;
+use crate::rng::SplitMix64;
 use crate::sim::Sensor;
 use nalgebra::Vector3;
 use omnipbc_core::Measurement;
@@ -25,36 +26,6 @@ impl SensorSpec {
             .iter()
             .chain(&self.velocity_noise)
             .any(|s| *s > 0.0)
-    }
-}
-
-/// SplitMix64 (Steele, Lea, Flood, "Fast splittable pseudorandom number generators", 2014):
-/// a 64-bit state, full period 2^64, passes BigCrush; enough for simulation noise.
-#[derive(Clone, Copy, Debug)]
-pub struct SplitMix64 {
-    state: u64,
-}
-
-impl SplitMix64 {
-    pub fn new(seed: u64) -> Self {
-        SplitMix64 { state: seed }
-    }
-    pub fn next_u64(&mut self) -> u64 {
-        self.state = self.state.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.state;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-    /// Uniform on (0, 1]: the top 53 bits, shifted by one ulp so that 0 never occurs.
-    pub fn next_open01(&mut self) -> f64 {
-        ((self.next_u64() >> 11) as f64 + 1.0) * (1.0 / (1u64 << 53) as f64)
-    }
-    /// A standard normal sample (Box-Muller; one of the pair is discarded for simplicity).
-    pub fn next_gaussian(&mut self) -> f64 {
-        let u1 = self.next_open01();
-        let u2 = self.next_open01();
-        (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
     }
 }
 

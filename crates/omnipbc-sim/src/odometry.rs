@@ -21,43 +21,7 @@ use crate::wheels::{WheelsPlant, WheelsState};
 use nalgebra::{Matrix3, Vector3};
 use omnipbc_core::{Measurement, Model};
 
-/// A small, seeded, platform-independent Gaussian source: SplitMix64 (Steele, Lea, Flood
-/// 2014) and the Box-Muller transform. Same seed, same sequence, on every machine.
-#[derive(Clone, Copy, Debug)]
-pub struct Gaussian {
-    state: u64,
-    spare: Option<f64>,
-}
-
-impl Gaussian {
-    pub fn new(seed: u64) -> Self {
-        Gaussian {
-            state: seed,
-            spare: None,
-        }
-    }
-    fn next_u64(&mut self) -> u64 {
-        self.state = self.state.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.state;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-    /// Uniform on (0, 1].
-    fn uniform(&mut self) -> f64 {
-        ((self.next_u64() >> 11) as f64 + 1.0) / (1u64 << 53) as f64
-    }
-    /// A standard normal sample.
-    pub fn sample(&mut self) -> f64 {
-        if let Some(s) = self.spare.take() {
-            return s;
-        }
-        let r = (-2.0 * self.uniform().ln()).sqrt();
-        let a = core::f64::consts::TAU * self.uniform();
-        self.spare = Some(r * a.sin());
-        r * a.cos()
-    }
-}
+pub use crate::rng::Gaussian;
 
 /// Three incremental encoders: the count is `floor(phi N / (2 pi) + noise)`, `N` counts per
 /// wheel revolution, `noise` Gaussian with the given standard deviation in counts (edge

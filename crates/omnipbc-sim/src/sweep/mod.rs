@@ -1,0 +1,528 @@
+//! Sweeps and Monte Carlo over any numeric scenario key (docs/analysis.md).
+//!
+//! A sweep is a base scenario text plus, for run `i`, values of some key paths (`robot.mass`,
+//! `controller.kp[0]`, `plant.true.robot...`): each run's scenario is the base `toml::Value`
+//! tree with those keys set, re-validated by [`Scenario::parse`], so a typo or an invalid value
+//! is an error before anything runs.
+//!
+//! Files in the sweep directory:
+//! - `spec.json`: the sweep (base text, axes, seed) and the shard; a resumed sweep must match.
+//! - `runs.csv`: the journal. A header, then one row per finished run, appended and flushed
+//!   as runs finish (in completion order). A resumed sweep reads it, drops a torn last line,
+//!   and runs only what is missing.
+//! - `results.csv`: when every run of the shard is in the journal, its rows sorted by run.
+
+mod journal;
+mod keys;
+mod runs;
+mod spec;
+
+pub use journal::{journal_path, read_results, results_path, SPEC_FILE};
+pub use keys::set_key;
+pub use runs::Prepared;
+pub use spec::{
+    run_seed, Axis, Sampling, Shard, SweepSpec, MAX_RUNS, METRIC_COLUMNS, WINDOW_COLUMNS,
+};
+
+use crate::scenario::ScenarioError;
+use journal::{read_journal, spec_path, write_atomic, write_results};
+use rayon::prelude::*;
+use spec::SpecFile;
+use std::collections::BTreeMap;
+use std::fs::{self, OpenOptions};
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::Mutex;
+
+/// A sweep that cannot be run. Each variant carries what a caller needs to word it; the
+/// messages here name no command-line flag (the CLI adds `--set`, `--shard`, `--force`, ...
+/// where the user typed them).
+#[derive(Debug, thiserror::Error)]
+pub enum SweepError {
+    /// No swept key.
+    #[error("found no swept key, expected at least one")]
+    NoAxes,
+    /// An axis whose interval is not finite or not ordered.
+    #[error("{key}: found {lo}..{hi}, expected finite numbers lo <= hi")]
+    Range { key: String, lo: f64, hi: f64 },
+    /// A grid axis with no points.
+    #[error("{key}: found 0 points, expected at least 1")]
+    NoPoints { key: String },
+    /// Too many runs (or none): `counts` are the grid's points per axis, or the sampled
+    /// runs; `total` is `None` when their product overflows.
+    #[error("found {} runs{}, expected 1 to {MAX_RUNS}", run_count_text(counts, *total), if total.is_none() { format!(", more than a {}-bit count holds", usize::BITS) } else { String::new() })]
+    RunCount {
+        grid: bool,
+        counts: Vec<usize>,
+        total: Option<usize>,
+    },
+    /// A shard outside `0 <= index < count`.
+    #[error("found shard {index}/{count}, expected i/N with 0 <= i < N")]
+    Shard { index: usize, count: usize },
+    /// The worker pool could not be built.
+    #[error("{threads} threads: {message}")]
+    Threads { threads: usize, message: String },
+    /// The directory holds another sweep (base, keys, ranges, seed or shard differ).
+    #[error("{}: found a different sweep (other base, keys, ranges, seed or shard), expected the same sweep to resume", dir.display())]
+    DifferentSweep { dir: PathBuf },
+    /// A sweep file that does not read as one (`spec.json`, `runs.csv`, `results.csv`).
+    #[error("{}{}: found {found}, expected {expected}", path.display(), line.map(|l| format!(": line {l}")).unwrap_or_default())]
+    File {
+        path: PathBuf,
+        line: Option<usize>,
+        found: String,
+        expected: String,
+    },
+    /// The base scenario or a run's patched scenario cannot be built (`context` names the
+    /// run and its values).
+    #[error("{context}: {message}")]
+    Key { context: String, message: String },
+    /// Shards that do not make one whole sweep.
+    #[error("{0}")]
+    Shards(String),
+    /// A run's scenario is invalid (the message's file names the run and its values).
+    #[error("{source}")]
+    Scenario {
+        #[source]
+        source: ScenarioError,
+    },
+    /// Reading or writing the sweep's files failed.
+    #[error("{path}: {message}")]
+    Io { path: String, message: String },
+}
+
+fn run_count_text(counts: &[usize], total: Option<usize>) -> String {
+    let product = counts
+        .iter()
+        .map(usize::to_string)
+        .collect::<Vec<_>>()
+        .join(" x ");
+    match total {
+        Some(n) if counts.len() > 1 => format!("{product} = {n}"),
+        Some(_) => product,
+        None => product,
+    }
+}
+
+fn not_a_spec(path: &Path, e: impl std::fmt::Display) -> SweepError {
+    SweepError::File {
+        path: path.to_path_buf(),
+        line: None,
+        found: format!("text that is not a sweep's spec ({e})"),
+        expected: "the spec.json an omnipbc sweep wrote".into(),
+    }
+}
+
+fn io(path: &Path, e: impl std::fmt::Display) -> SweepError {
+    SweepError::Io {
+        path: path.display().to_string(),
+        message: e.to_string(),
+    }
+}
+
+/// What [`execute`] did.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Progress {
+    /// Runs of the shard.
+    pub shard_runs: usize,
+    /// Found in the journal when the sweep started.
+    pub resumed: usize,
+    /// Run now.
+    pub ran: usize,
+    /// True if every run of the shard is done (and `results.csv` written).
+    pub complete: bool,
+}
+
+/// Options of [`execute`].
+pub struct Options<'a> {
+    pub shard: Shard,
+    /// Worker threads; `None` = rayon's default (all cores, or `RAYON_NUM_THREADS`).
+    pub threads: Option<usize>,
+    /// Called after each row is written.
+    pub on_row: &'a (dyn Fn() + Sync),
+    /// Stop starting new runs once this many rows were written (an interruption, for tests
+    /// and for batch schedulers with a run budget).
+    pub stop_after: Option<usize>,
+    /// Discard an existing sweep in the directory instead of resuming it.
+    pub restart: bool,
+}
+
+/// Runs (or resumes) the shard of a sweep in `dir`.
+pub fn execute(prep: &Prepared, dir: &Path, opt: &Options<'_>) -> Result<Progress, SweepError> {
+    let shard = opt.shard;
+    if shard.count == 0 || shard.index >= shard.count {
+        return Err(SweepError::Shard {
+            index: shard.index,
+            count: shard.count,
+        });
+    }
+    fs::create_dir_all(dir).map_err(|e| io(dir, e))?;
+    let spec_file = SpecFile {
+        spec: prep.spec.clone(),
+        shard,
+    };
+    let sp = spec_path(dir);
+    let jp = journal_path(dir);
+    if opt.restart {
+        for p in [&sp, &jp, &results_path(dir)] {
+            if p.exists() {
+                fs::remove_file(p).map_err(|e| io(p, e))?;
+            }
+        }
+    }
+    match fs::read_to_string(&sp) {
+        Ok(t) => {
+            let old: SpecFile = serde_json::from_str(&t).map_err(|e| not_a_spec(&sp, e))?;
+            if old != spec_file {
+                return Err(SweepError::DifferentSweep {
+                    dir: dir.to_path_buf(),
+                });
+            }
+        }
+        Err(_) => {
+            let json = serde_json::to_string_pretty(&spec_file).map_err(|e| io(&sp, e))?;
+            write_atomic(&sp, &(json + "\n"))?;
+        }
+    }
+    let header = prep.spec.header().join(",");
+    let done = read_journal(&jp, &header)?;
+    let mine: Vec<usize> = (0..prep.spec.total_runs())
+        .filter(|i| shard.contains(*i))
+        .collect();
+    let pending: Vec<usize> = mine
+        .iter()
+        .copied()
+        .filter(|i| !done.contains_key(i))
+        .collect();
+    let mut file = OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(&jp)
+        .map_err(|e| io(&jp, e))?;
+    if done.is_empty() && file.metadata().map(|m| m.len()).unwrap_or(0) == 0 {
+        file.write_all(format!("{header}\n").as_bytes())
+            .and_then(|_| file.flush())
+            .map_err(|e| io(&jp, e))?;
+    }
+    let journal = Mutex::new(file);
+    let written = AtomicUsize::new(0);
+    let stop = AtomicBool::new(false);
+    let first_error: Mutex<Option<SweepError>> = Mutex::new(None);
+    let work = || {
+        pending.par_iter().for_each(|&i| {
+            if stop.load(Ordering::SeqCst) {
+                return;
+            }
+            let result = prep.run_row(i).and_then(|row| {
+                let mut f = journal.lock().unwrap_or_else(|p| p.into_inner());
+                if stop.load(Ordering::SeqCst) {
+                    return Ok(());
+                }
+                f.write_all(format!("{row}\n").as_bytes())
+                    .and_then(|_| f.flush())
+                    .map_err(|e| io(&jp, e))?;
+                let n = written.fetch_add(1, Ordering::SeqCst) + 1;
+                if opt.stop_after.is_some_and(|s| n >= s) {
+                    stop.store(true, Ordering::SeqCst);
+                }
+                Ok(())
+            });
+            match result {
+                Ok(()) => (opt.on_row)(),
+                Err(e) => {
+                    stop.store(true, Ordering::SeqCst);
+                    first_error
+                        .lock()
+                        .unwrap_or_else(|p| p.into_inner())
+                        .get_or_insert(e);
+                }
+            }
+        })
+    };
+    match opt.threads {
+        Some(n) => rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .build()
+            .map_err(|e| SweepError::Threads {
+                threads: n,
+                message: e.to_string(),
+            })?
+            .install(work),
+        None => work(),
+    }
+    if let Some(e) = first_error.into_inner().unwrap_or_else(|p| p.into_inner()) {
+        return Err(e);
+    }
+    let ran = written.load(Ordering::SeqCst);
+    let rows = read_journal(&jp, &header)?;
+    let complete = mine.iter().all(|i| rows.contains_key(i));
+    if complete {
+        write_results(&results_path(dir), &header, rows.values())?;
+    }
+    Ok(Progress {
+        shard_runs: mine.len(),
+        resumed: done.len(),
+        ran,
+        complete,
+    })
+}
+
+/// Merges the finished shards in `dirs` into `out` (`spec.json` as an unsharded sweep and
+/// `results.csv`): they must be the shards `0..N` of one sweep, each complete.
+pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<SweepSpec, SweepError> {
+    let mut spec: Option<SweepSpec> = None;
+    let mut count = None;
+    let mut seen = vec![];
+    let mut rows = BTreeMap::new();
+    for d in dirs {
+        let sp = spec_path(d);
+        let t = fs::read_to_string(&sp).map_err(|e| io(&sp, e))?;
+        let f: SpecFile = serde_json::from_str(&t).map_err(|e| not_a_spec(&sp, e))?;
+        match &spec {
+            None => spec = Some(f.spec.clone()),
+            Some(s) if *s != f.spec => {
+                return Err(SweepError::Shards(format!(
+                    "{}: found a different sweep than {}, expected shards of one sweep",
+                    d.display(),
+                    dirs[0].display()
+                )))
+            }
+            Some(_) => {}
+        }
+        if *count.get_or_insert(f.shard.count) != f.shard.count || seen.contains(&f.shard.index) {
+            return Err(SweepError::Shards(format!(
+                "{}: found shard {}/{}, expected each shard of one split exactly once",
+                d.display(),
+                f.shard.index,
+                f.shard.count
+            )));
+        }
+        seen.push(f.shard.index);
+        let header = f.spec.header().join(",");
+        let rp = results_path(d);
+        if !rp.exists() {
+            return Err(SweepError::Shards(format!(
+                "{}: found no results.csv, expected a finished shard (resume it first)",
+                d.display()
+            )));
+        }
+        for (i, r) in read_journal(&rp, &header)? {
+            if !f.shard.contains(i) {
+                return Err(SweepError::Shards(format!(
+                    "{}: found run {i}, which is not in shard {}/{}",
+                    rp.display(),
+                    f.shard.index,
+                    f.shard.count
+                )));
+            }
+            rows.insert(i, r);
+        }
+    }
+    let spec = spec.ok_or_else(|| SweepError::Shards("found no shard directories".into()))?;
+    let n = count.unwrap_or(1);
+    if seen.len() != n {
+        return Err(SweepError::Shards(format!(
+            "found {} of the {n} shards, expected all of them",
+            seen.len()
+        )));
+    }
+    if rows.len() != spec.total_runs() {
+        return Err(SweepError::Shards(format!(
+            "found {} runs, expected {}",
+            rows.len(),
+            spec.total_runs()
+        )));
+    }
+    fs::create_dir_all(out).map_err(|e| io(out, e))?;
+    let json = serde_json::to_string_pretty(&SpecFile {
+        spec: spec.clone(),
+        shard: Shard::ALL,
+    })
+    .map_err(|e| io(&spec_path(out), e))?;
+    write_atomic(&spec_path(out), &(json + "\n"))?;
+    write_results(&results_path(out), &spec.header().join(","), rows.values())?;
+    Ok(spec)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const PAPER: &str = include_str!("../../../../scenarios/paper-circle-nominal.toml");
+
+    fn short_base() -> String {
+        PAPER.replace("duration = 30.0", "duration = 0.5").replace(
+            "windows = [[0.0, 10.0], [10.0, 30.0]]",
+            "windows = [[0.0, 0.2], [0.2, 0.5]]",
+        )
+    }
+
+    #[test]
+    fn rows_carry_the_window_metrics() {
+        let prep = Prepared::new(lhs(2)).expect("valid");
+        let h = prep.spec.header();
+        assert_eq!(
+            h.len(),
+            2 + 2 + METRIC_COLUMNS.len() + 2 * WINDOW_COLUMNS.len()
+        );
+        assert_eq!(h[h.len() - 1], "w1_rms_heading_error_rad");
+        let row = prep.run_row(1).expect("runs");
+        let f: Vec<&str> = row.split(',').collect();
+        assert_eq!(f.len(), h.len());
+        // The whole-run maximum is the larger of the two windows' (they cover the run).
+        let col = |name: &str| -> f64 {
+            f[h.iter().position(|x| x == name).expect(name)]
+                .parse()
+                .expect("number")
+        };
+        let whole = col("max_translation_error_m");
+        let w = col("w0_max_translation_error_m").max(col("w1_max_translation_error_m"));
+        assert_eq!(whole, w);
+    }
+
+    fn lhs(runs: usize) -> SweepSpec {
+        SweepSpec {
+            file: "paper-short.toml".into(),
+            base: short_base(),
+            axes: vec![
+                Axis {
+                    key: "plant.true.mass".into(),
+                    lo: 30.0,
+                    hi: 36.0,
+                    points: 0,
+                },
+                Axis {
+                    key: "controller.kp[0]".into(),
+                    lo: 10.0,
+                    hi: 30.0,
+                    points: 0,
+                },
+            ],
+            sampling: Sampling::LatinHypercube { runs },
+            seed: 7,
+            seed_key: None,
+        }
+    }
+
+    fn opts(shard: Shard, threads: usize, stop_after: Option<usize>) -> Options<'static> {
+        Options {
+            shard,
+            threads: Some(threads),
+            on_row: &|| {},
+            stop_after,
+            restart: false,
+        }
+    }
+
+    fn results(dir: &Path) -> String {
+        fs::read_to_string(results_path(dir)).expect("results.csv")
+    }
+
+    /// Issue "never lose a user's files", defect 9: a sweep whose results could not be
+    /// written left `results.tmp` behind. A target that cannot be replaced (a non-empty
+    /// directory in its place) stands for the failing write.
+    #[test]
+    fn a_failed_atomic_write_leaves_no_temporary_file() {
+        let tmp = std::env::temp_dir().join(format!("omnipbc-atomic-{}", std::process::id()));
+        let _ = fs::remove_dir_all(&tmp);
+        let target = tmp.join("results.csv");
+        fs::create_dir_all(target.join("in-the-way")).expect("mkdir");
+        assert!(write_atomic(&target, "a,b\n").is_err());
+        assert!(!tmp.join("results.tmp").exists());
+        assert!(target.join("in-the-way").is_dir());
+        let _ = fs::remove_dir_all(&tmp);
+    }
+
+    #[test]
+    fn latin_hypercube_has_one_point_per_stratum() {
+        let spec = lhs(50);
+        let pts = spec.points();
+        for (j, a) in spec.axes.iter().enumerate() {
+            let mut strata: Vec<usize> = pts
+                .iter()
+                .map(|p| ((p[j] - a.lo) / (a.hi - a.lo) * 50.0).floor() as usize)
+                .collect();
+            strata.sort_unstable();
+            assert_eq!(strata, (0..50).collect::<Vec<_>>());
+        }
+    }
+
+    #[test]
+    fn grid_order_and_values() {
+        let mut spec = lhs(1);
+        spec.sampling = Sampling::Grid;
+        spec.axes[0].points = 3;
+        spec.axes[1].points = 2;
+        let pts = spec.points();
+        assert_eq!(pts.len(), 6);
+        assert_eq!(pts[0], vec![30.0, 10.0]);
+        assert_eq!(pts[1], vec![30.0, 30.0]);
+        assert_eq!(pts[2], vec![33.0, 10.0]);
+        assert_eq!(pts[5], vec![36.0, 30.0]);
+    }
+
+    #[test]
+    fn a_typo_in_a_key_is_an_error_naming_it() {
+        let mut spec = lhs(3);
+        spec.axes[0].key = "robot.mas".into();
+        let e = Prepared::new(spec).err().expect("rejected").to_string();
+        assert!(e.contains("mas") && e.contains("sweep run 0"), "{e}");
+    }
+
+    #[test]
+    fn swept_values_reach_the_run() {
+        let prep = Prepared::new(lhs(4)).expect("valid");
+        for i in 0..4 {
+            let s = prep.scenario(i).expect("valid");
+            let p = prep.points()[i].clone();
+            assert_eq!(s.true_robot.expect("plant.true").mass, p[0]);
+            assert_eq!(s.robot.mass, 33.0);
+            assert_eq!(s.controller.kp[0], p[1]);
+        }
+    }
+
+    /// Interrupted after 7 rows with a torn 8th line (a kill during a write), then resumed:
+    /// the same rows as an uninterrupted sweep; 1 and 2 threads give the same rows; shards
+    /// merged equal the unsharded sweep.
+    #[test]
+    fn resume_threads_and_shards_agree() {
+        let tmp = std::env::temp_dir().join(format!("omnipbc-sweep-{}", std::process::id()));
+        let _ = fs::remove_dir_all(&tmp);
+        let prep = Prepared::new(lhs(20)).expect("valid");
+        let whole = tmp.join("whole");
+        let p = execute(&prep, &whole, &opts(Shard::ALL, 1, None)).expect("runs");
+        assert!(p.complete && p.ran == 20);
+        let reference = results(&whole);
+        assert_eq!(reference.lines().count(), 21);
+
+        let two = tmp.join("two");
+        execute(&prep, &two, &opts(Shard::ALL, 2, None)).expect("runs");
+        assert_eq!(results(&two), reference);
+
+        let cut = tmp.join("cut");
+        let p = execute(&prep, &cut, &opts(Shard::ALL, 2, Some(7))).expect("runs");
+        assert!(!p.complete && !results_path(&cut).exists());
+        let journal = fs::read_to_string(journal_path(&cut)).expect("journal");
+        assert_eq!(journal.lines().count(), 1 + p.ran);
+        let mut f = OpenOptions::new()
+            .append(true)
+            .open(journal_path(&cut))
+            .expect("open");
+        f.write_all(b"19,1234,31.5").expect("torn line");
+        drop(f);
+        let q = execute(&prep, &cut, &opts(Shard::ALL, 2, None)).expect("resumes");
+        assert_eq!((q.resumed, q.ran), (p.ran, 20 - p.ran));
+        assert_eq!(results(&cut), reference);
+
+        let shards: Vec<PathBuf> = (0..3).map(|i| tmp.join(format!("shard{i}"))).collect();
+        for (i, d) in shards.iter().enumerate() {
+            execute(&prep, d, &opts(Shard { index: i, count: 3 }, 1, None)).expect("runs");
+        }
+        let merged = tmp.join("merged");
+        merge(&shards, &merged).expect("merges");
+        assert_eq!(results(&merged), reference);
+        assert!(merge(&shards[..2], &tmp.join("bad")).is_err());
+        let _ = fs::remove_dir_all(&tmp);
+    }
+}

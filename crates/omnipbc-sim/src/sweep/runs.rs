@@ -1,0 +1,142 @@
+//! A prepared sweep: the base scenario parsed once, each run's scenario built by patching
+//! its keys and re-validated, and one run turned into a CSV row.
+
+use super::keys::set_key;
+use super::spec::{run_seed, SweepSpec};
+use super::SweepError;
+use crate::report;
+use crate::scenario::Scenario;
+
+/// A spec with its base scenario parsed and every run's scenario validated.
+pub struct Prepared {
+    pub spec: SweepSpec,
+    base: toml::Value,
+    points: Vec<Vec<f64>>,
+}
+
+impl Prepared {
+    /// Validates the spec and every run's scenario (an error names the run and its values).
+    pub fn new(spec: SweepSpec) -> Result<Prepared, SweepError> {
+        spec.check()?;
+        let base: toml::Value = toml::from_str(&spec.base).map_err(|e| SweepError::Key {
+            context: spec.file.clone(),
+            message: format!("not a TOML document: {e}"),
+        })?;
+        let points = spec.points();
+        let p = Prepared { spec, base, points };
+        for i in 0..p.points.len() {
+            p.scenario(i)?;
+        }
+        Ok(p)
+    }
+
+    pub fn points(&self) -> &[Vec<f64>] {
+        &self.points
+    }
+
+    /// The scenario of run `i`.
+    pub fn scenario(&self, i: usize) -> Result<Scenario, SweepError> {
+        let mut v = self.base.clone();
+        let vals = &self.points[i];
+        let context = || {
+            let kv: Vec<String> = self
+                .spec
+                .axes
+                .iter()
+                .zip(vals)
+                .map(|(a, x)| format!("{} = {x}", a.key))
+                .collect();
+            format!("{} (sweep run {i}: {})", self.spec.file, kv.join(", "))
+        };
+        for (a, x) in self.spec.axes.iter().zip(vals) {
+            set_key(&mut v, &a.key, *x).map_err(|m| SweepError::Key {
+                context: format!("{}: {}", context(), a.key),
+                message: m,
+            })?;
+        }
+        if let Some(k) = &self.spec.seed_key {
+            // Seeds are written as TOML integers (exact below 2^63).
+            let seed = (run_seed(self.spec.seed, i) >> 1) as i64;
+            set_key(&mut v, k, 0.0).map_err(|m| SweepError::Key {
+                context: k.clone(),
+                message: m,
+            })?;
+            set_seed(&mut v, k, seed);
+        }
+        let text = toml::to_string(&v).map_err(|e| SweepError::Key {
+            context: context(),
+            message: format!("cannot write TOML: {e}"),
+        })?;
+        Scenario::parse(&text, &context())
+            .map(|(s, _)| s)
+            .map_err(|source| SweepError::Scenario { source })
+    }
+
+    /// Simulates run `i` and formats its CSV row.
+    pub fn run_row(&self, i: usize) -> Result<String, SweepError> {
+        let s = self.scenario(i)?;
+        let run = report::run(&s);
+        let m = run.metrics();
+        let w = &m.whole;
+        let mut f: Vec<String> = vec![i.to_string(), run_seed(self.spec.seed, i).to_string()];
+        f.extend(self.points[i].iter().map(|x| x.to_string()));
+        let st = m.stability;
+        let pa = m.passivity;
+        f.extend(
+            [
+                w.max_translation_error_m,
+                w.rms_translation_error_m,
+                w.max_heading_error_rad,
+                w.rms_heading_error_rad,
+                w.final_translation_error_m,
+                w.final_heading_error_rad,
+                w.max_abs_voltage_v,
+            ]
+            .iter()
+            .map(|x| x.to_string()),
+        );
+        f.push(m.complete.to_string());
+        f.push(m.failure.map(|x| x.t.to_string()).unwrap_or_default());
+        f.push(
+            st.map(|x| x.rate_residual_relative.to_string())
+                .unwrap_or_default(),
+        );
+        f.push(st.map(|x| x.identity_holds.to_string()).unwrap_or_default());
+        f.push(
+            pa.map(|x| x.inequality_holds.to_string())
+                .unwrap_or_default(),
+        );
+        f.push(
+            pa.map(|x| x.dissipated_energy.to_string())
+                .unwrap_or_default(),
+        );
+        for w in &m.windows {
+            let w = &w.metrics;
+            f.extend(
+                [
+                    w.max_translation_error_m,
+                    w.rms_translation_error_m,
+                    w.max_heading_error_rad,
+                    w.rms_heading_error_rad,
+                ]
+                .iter()
+                .map(|x| x.to_string()),
+            );
+        }
+        Ok(f.join(","))
+    }
+}
+
+fn set_seed(root: &mut toml::Value, key: &str, seed: i64) {
+    let mut cur = root;
+    let segs: Vec<&str> = key.split('.').collect();
+    for seg in &segs[..segs.len() - 1] {
+        match cur.get_mut(*seg) {
+            Some(v) => cur = v,
+            None => return,
+        }
+    }
+    if let Some(t) = cur.as_table_mut() {
+        t.insert(segs[segs.len() - 1].to_string(), toml::Value::Integer(seed));
+    }
+}

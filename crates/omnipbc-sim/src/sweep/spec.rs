@@ -1,0 +1,226 @@
+//! The sweep itself: its axes, how run values are chosen, shards, run seeds and the CSV
+//! columns; equal specs give equal rows.
+
+use super::SweepError;
+use crate::rng::SplitMix64;
+use serde::{Deserialize, Serialize};
+
+/// One swept key and its interval.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Axis {
+    /// The key path, e.g. `robot.motor.gear_ratio` or `controller.kp[0]`.
+    pub key: String,
+    pub lo: f64,
+    pub hi: f64,
+    /// Grid points (grid sweeps only).
+    pub points: usize,
+}
+
+/// How the run values are chosen.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub enum Sampling {
+    /// The Cartesian product of the axes' grids, `lo + (hi - lo) k / (points - 1)`; the
+    /// first axis varies slowest.
+    Grid,
+    /// A Latin hypercube of `runs` points from `seed`.
+    LatinHypercube { runs: usize },
+}
+
+/// A whole sweep; equal specs give equal rows. Equality leaves out `file`, which is only
+/// the base scenario's name for messages: a sweep resumed with its file spelled another
+/// way (relative, absolute, `./s.toml`) or moved is the same sweep, since `base` holds the
+/// text that the runs are made of.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct SweepSpec {
+    /// The base scenario's file name (for messages) and text.
+    pub file: String,
+    pub base: String,
+    pub axes: Vec<Axis>,
+    pub sampling: Sampling,
+    pub seed: u64,
+    /// A key that receives each run's seed (for scenarios with random parts), if any.
+    pub seed_key: Option<String>,
+}
+
+impl PartialEq for SweepSpec {
+    fn eq(&self, other: &Self) -> bool {
+        let SweepSpec {
+            file: _,
+            base,
+            axes,
+            sampling,
+            seed,
+            seed_key,
+        } = self;
+        *base == other.base
+            && *axes == other.axes
+            && *sampling == other.sampling
+            && *seed == other.seed
+            && *seed_key == other.seed_key
+    }
+}
+
+/// Which runs this process does: run `i` belongs to shard `i % count`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Shard {
+    pub index: usize,
+    pub count: usize,
+}
+
+impl Shard {
+    pub const ALL: Shard = Shard { index: 0, count: 1 };
+    pub fn contains(&self, run: usize) -> bool {
+        run % self.count == self.index
+    }
+}
+
+#[derive(Serialize, Deserialize, PartialEq)]
+pub(super) struct SpecFile {
+    pub(super) spec: SweepSpec,
+    pub(super) shard: Shard,
+}
+
+/// The seed of run `i`: a function of the sweep seed and `i` only.
+pub fn run_seed(seed: u64, run: usize) -> u64 {
+    SplitMix64::new(seed ^ SplitMix64::new(run as u64).next_u64()).next_u64()
+}
+
+/// The contract's whole-run metrics and the stability checks, one column each.
+pub const METRIC_COLUMNS: [&str; 13] = [
+    "max_translation_error_m",
+    "rms_translation_error_m",
+    "max_heading_error_rad",
+    "rms_heading_error_rad",
+    "final_translation_error_m",
+    "final_heading_error_rad",
+    "max_abs_voltage_v",
+    "complete",
+    "failure_t",
+    "eq12_residual_relative",
+    "eq12_identity_holds",
+    "passivity_inequality_holds",
+    "dissipated_energy",
+];
+
+/// The metrics repeated for each `[metrics] windows` entry.
+pub const WINDOW_COLUMNS: [&str; 4] = [
+    "max_translation_error_m",
+    "rms_translation_error_m",
+    "max_heading_error_rad",
+    "rms_heading_error_rad",
+];
+
+/// The most runs one sweep may have (all shards together): the run points and, at the
+/// end, the rows (about 0.5 kB each) are held in memory, so 1e6 runs need about 0.5 GB.
+pub const MAX_RUNS: usize = 1_000_000;
+
+impl SweepSpec {
+    /// The number of runs (after [`SweepSpec::check`], at most [`MAX_RUNS`]).
+    pub fn total_runs(&self) -> usize {
+        self.checked_runs().unwrap_or(usize::MAX)
+    }
+
+    /// The number of runs, `None` if the grid's product overflows.
+    fn checked_runs(&self) -> Option<usize> {
+        match self.sampling {
+            Sampling::Grid => self
+                .axes
+                .iter()
+                .try_fold(1usize, |n, a| n.checked_mul(a.points)),
+            Sampling::LatinHypercube { runs } => Some(runs),
+        }
+    }
+
+    /// The key values of every run, `values[run][axis]`.
+    pub fn points(&self) -> Vec<Vec<f64>> {
+        let n = self.total_runs();
+        match self.sampling {
+            Sampling::Grid => (0..n)
+                .map(|mut i| {
+                    let mut v = vec![0.0; self.axes.len()];
+                    for (j, a) in self.axes.iter().enumerate().rev() {
+                        let k = i % a.points;
+                        i /= a.points;
+                        v[j] = if a.points > 1 {
+                            a.lo + (a.hi - a.lo) * k as f64 / (a.points - 1) as f64
+                        } else {
+                            a.lo
+                        };
+                    }
+                    v
+                })
+                .collect(),
+            Sampling::LatinHypercube { runs } => {
+                let mut rng = SplitMix64::new(self.seed);
+                let mut v = vec![vec![0.0; self.axes.len()]; runs];
+                for (j, a) in self.axes.iter().enumerate() {
+                    // One point in each of the `runs` strata, in a random order (Fisher-Yates).
+                    let mut perm: Vec<usize> = (0..runs).collect();
+                    for i in (1..runs).rev() {
+                        let k = (rng.next_u64() % (i as u64 + 1)) as usize;
+                        perm.swap(i, k);
+                    }
+                    for (i, row) in v.iter_mut().enumerate() {
+                        let u = (perm[i] as f64 + rng.next_f64()) / runs as f64;
+                        row[j] = a.lo + (a.hi - a.lo) * u;
+                    }
+                }
+                v
+            }
+        }
+    }
+
+    pub(super) fn check(&self) -> Result<(), SweepError> {
+        if self.axes.is_empty() {
+            return Err(SweepError::NoAxes);
+        }
+        for a in &self.axes {
+            if !(a.lo.is_finite() && a.hi.is_finite() && a.lo <= a.hi) {
+                return Err(SweepError::Range {
+                    key: a.key.clone(),
+                    lo: a.lo,
+                    hi: a.hi,
+                });
+            }
+            if matches!(self.sampling, Sampling::Grid) && a.points == 0 {
+                return Err(SweepError::NoPoints { key: a.key.clone() });
+            }
+        }
+        match self.checked_runs() {
+            Some(n) if (1..=MAX_RUNS).contains(&n) => Ok(()),
+            total => Err(SweepError::RunCount {
+                grid: matches!(self.sampling, Sampling::Grid),
+                counts: match self.sampling {
+                    Sampling::Grid => self.axes.iter().map(|a| a.points).collect(),
+                    Sampling::LatinHypercube { runs } => vec![runs],
+                },
+                total,
+            }),
+        }
+    }
+
+    /// The number of `[metrics] windows` of the base scenario (keys cannot sweep them).
+    fn windows(&self) -> usize {
+        toml::from_str::<toml::Value>(&self.base)
+            .ok()
+            .and_then(|v| {
+                v.get("metrics")?
+                    .get("windows")?
+                    .as_array()
+                    .map(|a| a.len())
+            })
+            .unwrap_or(0)
+    }
+
+    /// The CSV header: run, seed, the keys, the metrics, then per metric window `j` the
+    /// [`WINDOW_COLUMNS`] prefixed `w{j}_`.
+    pub fn header(&self) -> Vec<String> {
+        let mut h = vec!["run".to_string(), "seed".to_string()];
+        h.extend(self.axes.iter().map(|a| a.key.clone()));
+        h.extend(METRIC_COLUMNS.iter().map(|s| s.to_string()));
+        for j in 0..self.windows() {
+            h.extend(WINDOW_COLUMNS.iter().map(|c| format!("w{j}_{c}")));
+        }
+        h
+    }
+}
