@@ -9,6 +9,137 @@
 
 use omnipbc_core::{model::axis_poles, AxisPoles, BackEmf, Model, RobotParams};
 
+/// A controller kind's closed loop on the nominal plant of eq. (5) at constant heading
+/// (`C = 0`, `B B^-1 = I`, so the axes decouple), written as a linear system per axis. Each
+/// kind that has one derives it from its law (`scenario::kinds`); the load-time checks and
+/// `omnipbc model` read the poles and the sampled loop from it, never from raw gains.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LinearEquivalent {
+    /// The error dynamics, as `omnipbc model` prints them (e.g. `M e'' + D e' + K_p e = 0`).
+    pub equation: &'static str,
+    /// `x`, `y`, `theta`.
+    pub axes: [AxisLoop; 3],
+}
+
+/// One axis of a [`LinearEquivalent`], in two forms derived from the same law:
+///
+/// - continuous time: `m e'' + c e' + k e = 0` (the law's own coefficients, so that a
+///   computed-torque `s^2 + 120 s + 3600` has its double root at -60 exactly);
+/// - sampled: the plant axis `plant_m e'' + plant_d e' = tau` (eq. 5) with the law's command
+///   evaluated at `t_k` and held, which in error coordinates is the state feedback
+///   `tau_k = -(held_kp e_k + held_kd e'_k)` (the reference's own motion within a sample is
+///   a forcing term and does not change stability). [`sampled_spectral_radius`] gives the
+///   exact one-sample map's spectral radius.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct AxisLoop {
+    pub m: f64,
+    pub c: f64,
+    pub k: f64,
+    /// diag entries of eq. (5)'s `M` and `D` for this axis.
+    pub plant_m: f64,
+    pub plant_d: f64,
+    /// The held command's gains on `e_k` and `e'_k`, in eq. (5)'s units (V/m, V s/m; V/rad,
+    /// V s/rad on theta).
+    pub held_kp: f64,
+    pub held_kd: f64,
+}
+
+impl AxisLoop {
+    /// An eq. (11)-shaped law, `tau = M q_d'' + (C + D) q_d' - K_p e - K_d e'`:
+    /// `M e'' + (D + K_d) e' + K_p e = 0`, held command `-K_p e_k - K_d e'_k`.
+    pub fn energy_shaping(plant_m: f64, plant_d: f64, kp: f64, kd: f64) -> AxisLoop {
+        AxisLoop {
+            m: plant_m,
+            c: plant_d + kd,
+            k: kp,
+            plant_m,
+            plant_d,
+            held_kp: kp,
+            held_kd: kd,
+        }
+    }
+
+    /// Computed torque, `tau = M (q_d'' - k_d e' - k_p e) + (C + D) q'` (gains in 1/s^2 and
+    /// 1/s): `e'' + k_d e' + k_p e = 0`. Held, the term `D q'_k` cancels the plant's damping
+    /// only at `t_k`, so the held command in error coordinates is
+    /// `-(M k_p) e_k - (M k_d - D) e'_k`.
+    pub fn computed_torque(plant_m: f64, plant_d: f64, kp: f64, kd: f64) -> AxisLoop {
+        AxisLoop {
+            m: 1.0,
+            c: kd,
+            k: kp,
+            plant_m,
+            plant_d,
+            held_kp: plant_m * kp,
+            held_kd: plant_m * kd - plant_d,
+        }
+    }
+
+    /// The continuous-time poles, slow first.
+    pub fn poles(&self) -> AxisPoles<f64> {
+        axis_poles(self.m, self.c, self.k)
+    }
+
+    /// The spectral radius of the exact one-sample map under a zero-order hold of `ts` s.
+    pub fn sampled_spectral_radius(&self, ts: f64) -> f64 {
+        sampled_spectral_radius(self.plant_m, self.plant_d, self.held_kp, self.held_kd, ts)
+    }
+}
+
+impl LinearEquivalent {
+    /// Every axis an eq. (11)-shaped law with `K_p`, `K_d` on `model`.
+    pub fn energy_shaping(
+        equation: &'static str,
+        model: &Model<f64>,
+        kp: &[f64; 3],
+        kd: &[f64; 3],
+    ) -> LinearEquivalent {
+        let (m, d) = (model.mass_diag(), model.damping_diag());
+        LinearEquivalent {
+            equation,
+            axes: core::array::from_fn(|i| AxisLoop::energy_shaping(m[i], d[i], kp[i], kd[i])),
+        }
+    }
+
+    /// The continuous-time poles per axis.
+    pub fn poles(&self) -> [AxisPoles<f64>; 3] {
+        self.axes.map(|a| a.poles())
+    }
+
+    /// The sampled loop's spectral radius per axis under a zero-order hold of `ts` s.
+    pub fn sampled_spectral_radius(&self, ts: f64) -> [f64; 3] {
+        self.axes.map(|a| a.sampled_spectral_radius(ts))
+    }
+}
+
+/// The spectral radius of one axis' exact sampled-data loop: plant `m e'' + d e' = tau`
+/// (eq. 5 at constant heading, where `B B^-1 = I` makes the axes independent), `tau` held on
+/// each sample of length `ts` at `-kp e_k - kd e'_k`. With `a = d / m`, `E = exp(-a ts)`,
+/// the one-sample map of `[e, e']` is
+/// `[[1 - kp g, (1 - E)/a - kd g], [-kp h, E - kd h]]`, `g = (ts - (1 - E)/a) / d`,
+/// `h = (1 - E) / d`. The loop is stable iff the result is `< 1`. `kp`, `kd` are the held
+/// command's gains ([`AxisLoop`]: eq. (11)'s `K_p`, `K_d` for the energy-shaping laws).
+pub fn sampled_spectral_radius(m: f64, d: f64, kp: f64, kd: f64, ts: f64) -> f64 {
+    let a = d / m;
+    let e = (-a * ts).exp();
+    let one_minus_e = -(-a * ts).exp_m1();
+    let g = (ts - one_minus_e / a) / d;
+    let h = one_minus_e / d;
+    let p11 = 1.0 - kp * g;
+    let p12 = one_minus_e / a - kd * g;
+    let p21 = -kp * h;
+    let p22 = e - kd * h;
+    let tr = p11 + p22;
+    let det = p11 * p22 - p12 * p21;
+    let disc = tr * tr / 4.0 - det;
+    if disc >= 0.0 {
+        let sq = disc.sqrt();
+        (tr / 2.0 + sq).abs().max((tr / 2.0 - sq).abs())
+    } else {
+        det.sqrt()
+    }
+}
+
 /// The fraction of the settling-time definition (2 %).
 pub const SETTLING_FRACTION: f64 = 0.02;
 

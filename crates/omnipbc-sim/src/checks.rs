@@ -17,6 +17,7 @@
 //! - the sampled loop with zero-order hold is unstable: the spectral radius of the exact
 //!   one-sample map of an axis is `>= 1` ([`sampled_spectral_radius`]).
 
+pub use crate::analysis::sampled_spectral_radius;
 use crate::scenario::{num, Integrator, Scenario, Warning, CONTINUOUS_OUTPUT_INTERVAL};
 use crate::sim::{MAX_TRACKING_ERROR_M, MAX_VELOCITY_ERROR};
 use nalgebra::Vector3;
@@ -311,33 +312,6 @@ pub fn feedforward_peak(s: &Scenario, model: &Model<f64>) -> (f64, f64) {
         }
     }
     peak
-}
-
-/// The spectral radius of one axis' exact sampled-data loop: plant `m e'' + d e' = tau`
-/// (eq. 5 at constant heading, where `B B^-1 = I` makes the axes independent), `tau` held on
-/// each sample of length `ts` at `-kp e_k - kd e'_k` (eq. 11). With `a = d / m`,
-/// `E = exp(-a ts)`, the one-sample map of `[e, e']` is
-/// `[[1 - kp g, (1 - E)/a - kd g], [-kp h, E - kd h]]`, `g = (ts - (1 - E)/a) / d`,
-/// `h = (1 - E) / d`. The loop is stable iff the result is `< 1`.
-pub fn sampled_spectral_radius(m: f64, d: f64, kp: f64, kd: f64, ts: f64) -> f64 {
-    let a = d / m;
-    let e = (-a * ts).exp();
-    let one_minus_e = -(-a * ts).exp_m1();
-    let g = (ts - one_minus_e / a) / d;
-    let h = one_minus_e / d;
-    let p11 = 1.0 - kp * g;
-    let p12 = one_minus_e / a - kd * g;
-    let p21 = -kp * h;
-    let p22 = e - kd * h;
-    let tr = p11 + p22;
-    let det = p11 * p22 - p12 * p21;
-    let disc = tr * tr / 4.0 - det;
-    if disc >= 0.0 {
-        let sq = disc.sqrt();
-        (tr / 2.0 + sq).abs().max((tr / 2.0 - sq).abs())
-    } else {
-        det.sqrt()
-    }
 }
 
 #[cfg(test)]
