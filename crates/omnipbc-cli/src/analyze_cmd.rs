@@ -215,9 +215,17 @@ pub fn damping(
             "analyze damping: found neither --gear-ratio nor --wheel-radius, expected at least one range A..B".into(),
         ));
     }
+    // Energy shaping's K_p: the law's own if it is eq. (11)-shaped; other kinds' kp is not
+    // eq. (11)'s (computed-torque: 1/s^2, kinematic: 1/s).
+    let Some((kp, _)) = s.controller.law.spec().eq11_gains() else {
+        return Err(Failure::Input(format!(
+            "{}: controller.kind: found \"{}\", whose kp is not eq. (11)'s K_p, expected a kind whose law is eq. (11)'s energy shaping (docs/controllers.md): analyze damping studies K_d = 0 with the scenario's K_p",
+            file.display(),
+            s.controller.law.name(),
+        )));
+    };
     crate::out::prepare_dir(out, force)?;
     let robot = s.robot;
-    let kp = s.controller.kp;
     for (vary, range) in sweeps {
         let pts: Vec<DampingPoint> = (0..points)
             .filter_map(|k| {

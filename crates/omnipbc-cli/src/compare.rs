@@ -11,7 +11,7 @@ use omnipbc_core::Model;
 use omnipbc_sim::compare::{self, CompareRow, GainSource, RIPPLE_CUTOFF_HZ};
 use omnipbc_sim::metrics::tracking_error;
 use omnipbc_sim::report::{self, Run};
-use omnipbc_sim::scenario::{ControllerKind, ControllerSpec};
+use omnipbc_sim::scenario::{ControllerSpec, Descriptor, RawGains};
 use omnipbc_sim::sim::Record;
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -19,10 +19,6 @@ use serde::Serialize;
 use std::fmt::Write as _;
 use std::fs;
 use std::path::Path;
-
-/// The kinds compared when `--controllers` is not given.
-pub const DEFAULT_CONTROLLERS: &str =
-    "passivity,pd-plus,computed-torque,kinematic,contact-aware,adaptive";
 
 const PALETTE: [RGBColor; 7] = [
     RGBColor(31, 119, 180),
@@ -35,16 +31,16 @@ const PALETTE: [RGBColor; 7] = [
 ];
 
 /// Parses `--controllers`: known kinds, each once.
-pub fn parse_controllers(list: &str) -> Result<Vec<ControllerKind>, Failure> {
-    let mut kinds = Vec::new();
+pub fn parse_controllers(list: &str) -> Result<Vec<&'static Descriptor>, Failure> {
+    let mut kinds: Vec<&'static Descriptor> = Vec::new();
     for name in list.split(',').map(str::trim) {
-        let k = ControllerKind::parse(name).ok_or_else(|| {
+        let k = Descriptor::find(name).ok_or_else(|| {
             Failure::Input(format!(
                 "--controllers: found \"{name}\", expected a comma-separated list of {}",
-                ControllerKind::expected_list()
+                Descriptor::expected_list()
             ))
         })?;
-        if kinds.contains(&k) {
+        if kinds.iter().any(|d| d.name == k.name) {
             return Err(Failure::Input(format!(
                 "--controllers: found \"{name}\" twice, expected each kind once"
             )));
@@ -58,15 +54,10 @@ pub fn parse_controllers(list: &str) -> Result<Vec<ControllerKind>, Failure> {
 struct GainsDoc {
     controller: &'static str,
     source: GainSource,
-    kp: [f64; 3],
-    kd: [f64; 3],
-    kv: Option<f64>,
-    ki: Option<f64>,
-    kff: Option<f64>,
-    integral_limit: Option<f64>,
-    gamma: Option<[f64; 3]>,
-    lambda: Option<f64>,
-    bias_limit: Option<f64>,
+    /// Every gain key, with the value the law runs with; `null` for keys the kind does not
+    /// take.
+    #[serde(flatten)]
+    gains: RawGains,
     complete: bool,
     failure: Option<String>,
 }
@@ -91,23 +82,10 @@ fn ripple_filter() -> String {
 }
 
 fn gains_doc(spec: &ControllerSpec, source: GainSource, model: &Model<f64>, run: &Run) -> GainsDoc {
-    let kin = spec.kinematic;
-    let ad = spec.adaptive;
     GainsDoc {
-        controller: spec.kind.name(),
+        controller: spec.law.name(),
         source,
-        kp: spec.kp,
-        kd: spec.kd,
-        kv: kin.map(|k| k.kv),
-        ki: kin.map(|k| k.ki),
-        kff: kin.map(|k| {
-            k.kff
-                .unwrap_or_else(|| omnipbc_core::Kinematic::model_feedforward(model))
-        }),
-        integral_limit: kin.map(|k| k.integral_limit),
-        gamma: ad.map(|a| a.gamma),
-        lambda: ad.map(|a| a.lambda),
-        bias_limit: ad.map(|a| a.bias_limit),
+        gains: spec.law.spec().values(model),
         complete: run.failure.is_none(),
         failure: run
             .failure
@@ -153,16 +131,13 @@ fn markdown(doc: &CompareDoc<'_>) -> String {
             GainSource::CompareTable => "[compare] table",
             GainSource::MatchedDefault => "matched default",
         };
-        let _ = write!(s, "- `{}` ({source}): kp = {:?}", g.controller, g.kp);
-        if g.kd != [0.0; 3] {
-            let _ = write!(s, ", kd = {:?}", g.kd);
-        }
-        if let (Some(kv), Some(ki), Some(kff)) = (g.kv, g.ki, g.kff) {
-            let _ = write!(s, ", kv = {kv}, ki = {ki}, kff = {kff}");
-        }
-        if let (Some(gamma), Some(l)) = (g.gamma, g.lambda) {
-            let _ = write!(s, ", gamma = {gamma:?}, lambda = {l}");
-        }
+        let gains: Vec<String> = g
+            .gains
+            .written()
+            .iter()
+            .map(|(k, v)| format!("{k} = {v}"))
+            .collect();
+        let _ = write!(s, "- `{}` ({source}): {}", g.controller, gains.join(", "));
         if let Some(f) = &g.failure {
             let _ = write!(s, " -- FAILED at {f}");
         }
@@ -200,7 +175,7 @@ fn overlay<DB: DrawingBackend>(
                     .map(|(k, x)| (x.t, f(i, k, x)))
                     .collect();
                 (
-                    r.scenario.controller.kind.name(),
+                    r.scenario.controller.law.name(),
                     PALETTE[i % PALETTE.len()],
                     pts,
                 )
@@ -298,7 +273,7 @@ fn write_all(dir: &Path, doc: &CompareDoc<'_>, runs: &[Run], plot: bool) -> Resu
     fs::write(dir.join("comparison.json"), json + "\n")
         .map_err(|e| format!("comparison.json: {e}"))?;
     for run in runs {
-        let sub = dir.join(run.scenario.controller.kind.name());
+        let sub = dir.join(run.scenario.controller.law.name());
         fs::create_dir(&sub).map_err(|e| format!("{}: {e}", sub.display()))?;
         write_files(&sub, run, false)?;
     }
@@ -325,7 +300,7 @@ pub fn compare(
     let mut gains = Vec::new();
     let mut rows = Vec::new();
     for k in &kinds {
-        let (spec, source) = compare::spec_for(&scenario, &model, *k);
+        let (spec, source) = compare::spec_for(&scenario, &model, k);
         let run = report::run(&compare::with_controller(&scenario, spec));
         gains.push(gains_doc(&spec, source, &model, &run));
         rows.extend(compare::rows(&run, &windows));

@@ -48,7 +48,7 @@ enum Command {
         /// The scenario file (TOML).
         file: PathBuf,
         /// Comma-separated controller kinds.
-        #[arg(long, default_value = compare::DEFAULT_CONTROLLERS)]
+        #[arg(long, default_value_t = omnipbc_sim::compare::default_controllers())]
         controllers: String,
         /// The output directory (created; must not exist or be empty unless --force).
         #[arg(long)]

@@ -6,6 +6,8 @@ use nalgebra::Vector3;
 use omnipbc_core::params::BackEmf;
 use omnipbc_core::{AxisPoles, Model, RobotParams};
 use omnipbc_sim::analysis::{self, AxisDesign, Target, Verdict, AXES};
+use omnipbc_sim::checks;
+use omnipbc_sim::scenario::RawGains;
 use serde_json::{json, Value};
 use std::path::Path;
 
@@ -155,15 +157,32 @@ pub fn model(
     let s = load(file)?;
     let model =
         Model::new(s.robot).map_err(|e| Failure::Input(format!("{}: {e}", file.display())))?;
-    let kp = Vector3::from(s.controller.kp);
-    let kd = Vector3::from(s.controller.kd);
-    let poles = model.closed_loop_poles(&kp, &kd);
+    let law = s.controller.law;
+    let name = law.name();
+    let gains = law.spec().values(&model);
+    // The closed loop of the law actually used (its kind's linear equivalent), or why none.
+    let equivalent = checks::linear_equivalent(&s, &model);
+    let poles = equivalent.as_ref().ok().map(|eq| eq.poles());
+    let ts = s.controller.sample_time;
+    let radius = match &equivalent {
+        Ok(eq) if ts > 0.0 => Some(eq.sampled_spectral_radius(ts)),
+        _ => None,
+    };
+    let settling: Option<Vec<f64>> = poles.map(|p| p.iter().map(analysis::settling_time).collect());
+    let skipped = checks::skipped(&s, &model);
     let m = model.mass_diag();
     let d = model.damping_diag();
     // D's parts (Remark 1): viscous friction b_0 versus back-EMF k_t k_b / R_a.
     let (viscous_part, back_emf_part) = analysis::damping_parts(&s.robot);
     let viscous_share = viscous_part / (viscous_part + back_emf_part);
-    let sheet = analysis::design(&model, &s.controller.kp, &s.controller.kd, target);
+    // The damping-injection design is about eq. (11)'s K_p: only for eq. (11)-shaped laws.
+    let sheet = law
+        .spec()
+        .eq11_gains()
+        .map(|(kp, kd)| analysis::design(&model, &kp, &kd, target));
+    let design_skipped = format!(
+        "kind \"{name}\" is not eq. (11)'s energy shaping (its kp is not eq. (11)'s K_p): the damping-injection design does not apply"
+    );
     let paper = is_paper_robot(&s.robot).then(|| {
         (
             damping_at_speed_constant(&s.robot, 328.0),
@@ -182,19 +201,32 @@ pub fn model(
             "D": [d.x, d.y, d.z],
             "c_coefficient": model.coriolis_coefficient(),
             "det_b": model.input_determinant(),
-            "kp": s.controller.kp,
-            "kd": s.controller.kd,
+            "controller": name,
+            "gains": gains,
+            "kp": gains.kp,
+            "kd": gains.kd,
             "damping_viscous_share": viscous_share,
-            "poles": {
-                "x": pole_json(&poles[0]),
-                "y": pole_json(&poles[1]),
-                "theta": pole_json(&poles[2]),
-            },
-            "settling_time_s": sheet.iter().map(|a| a.settling_time_s).collect::<Vec<_>>(),
+            "closed_loop_equation": equivalent.as_ref().ok().map(|eq| eq.equation),
+            "no_linear_equivalent": equivalent.as_ref().err().map(|e| e.reason),
+            "poles": poles.map(|p| json!({
+                "x": pole_json(&p[0]),
+                "y": pole_json(&p[1]),
+                "theta": pole_json(&p[2]),
+            })),
+            "settling_time_s": settling,
+            "sample_time_s": ts,
+            "sampled_spectral_radius": radius,
+            "skipped_checks": skipped
+                .iter()
+                .map(|k| json!({"key": k.key, "message": k.message}))
+                .collect::<Vec<_>>(),
             "D_viscous": (d * (viscous_share)).iter().copied().collect::<Vec<_>>(),
             "D_back_emf": (d * (1.0 - viscous_share)).iter().copied().collect::<Vec<_>>(),
-            "design": design_json(target, &sheet),
+            "design": sheet.as_ref().map(|sheet| design_json(target, sheet)),
         });
+        if sheet.is_none() {
+            doc["design_skipped"] = json!(design_skipped);
+        }
         if let Some((d328, d330)) = paper {
             doc["paper_comparison"] = json!({
                 "paper_prints_D": [144.4, 144.4, 10.6],
@@ -254,26 +286,55 @@ pub fn model(
         }
     }
     println!(
-        "closed loop, {} with K_p = diag({}, {}, {}) and K_d = diag({}, {}, {}), at constant heading:",
-        s.controller.kind.name(),
-        kp.x,
-        kp.y,
-        kp.z,
-        kd.x,
-        kd.y,
-        kd.z
+        "closed loop, {name} with {}, at constant heading (docs/analysis.md):",
+        gains_text(&gains)
     );
-    for ((name, p), a) in AXES.iter().zip(&poles).zip(&sheet) {
+    match (&equivalent, &poles, &settling) {
+        (Ok(eq), Some(poles), Some(settling)) => {
+            println!("  {}", eq.equation);
+            for ((name, p), t_s) in AXES.iter().zip(poles).zip(settling) {
+                println!(
+                    "  {name:>5}: poles {}, {} 1/s; damping ratio {:.3}; natural frequency {:.3} rad/s; slow time constant {:.3} s; settling time (2 %) {:.3} s",
+                    fmt_pole(p.slow),
+                    fmt_pole(p.fast),
+                    p.damping_ratio,
+                    p.natural_frequency,
+                    -1.0 / p.slow.re,
+                    t_s
+                );
+            }
+        }
+        (Err(none), _, _) => println!("  no linear equivalent: {}", none.reason),
+        _ => {}
+    }
+    if let Some(r) = radius {
         println!(
-            "  {name:>5}: poles {}, {} 1/s; damping ratio {:.3}; natural frequency {:.3} rad/s; slow time constant {:.3} s; settling time (2 %) {:.3} s",
-            fmt_pole(p.slow),
-            fmt_pole(p.fast),
-            p.damping_ratio,
-            p.natural_frequency,
-            -1.0 / p.slow.re,
-            a.settling_time_s
+            "sampled loop, zero-order hold of {ts} s (exact one-sample map): spectral radius x {:.4}, y {:.4}, theta {:.4} ({})",
+            r[0],
+            r[1],
+            r[2],
+            if r.iter().all(|r| *r < 1.0) {
+                "all < 1: stable"
+            } else {
+                "some >= 1: the sampled loop diverges"
+            }
         );
     }
-    print_design(target, &sheet);
+    for k in &skipped {
+        println!("note: {}: {}", k.key, k.message);
+    }
+    match &sheet {
+        Some(sheet) => print_design(target, sheet),
+        None => println!("does this robot need damping injection? not asked: {design_skipped}"),
+    }
     Ok(())
+}
+
+/// The kind's keys and values, `kp = [20, 20, 20], ...`, as the closed-loop header prints them.
+fn gains_text(g: &RawGains) -> String {
+    g.written()
+        .iter()
+        .map(|(k, v)| format!("{k} = {v}"))
+        .collect::<Vec<_>>()
+        .join(", ")
 }

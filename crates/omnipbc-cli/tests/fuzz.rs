@@ -444,7 +444,8 @@ fn binary_on_mutated_scenarios_exits_0_1_or_2_and_leaves_nothing_behind_on_error
                 Integrator::Dopri5 { max_step, .. } => {
                     // The steps Dormand-Prince's stability alone forces (checks.rs).
                     let model = omnipbc_core::Model::new(s.robot).expect("validated");
-                    let pole = checks::fastest_integrated_pole(s, &model).1;
+                    // No known pole (a kind without a linear equivalent): max_step only.
+                    let pole = checks::fastest_integrated_pole(s, &model).map_or(0.0, |p| p.1);
                     s.duration / max_step.min(checks::DOPRI5_STABILITY_LIMIT / pole)
                 }
             };

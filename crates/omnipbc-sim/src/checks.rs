@@ -16,8 +16,15 @@
 //!   sees (`|s| h > 2.785`, [`RK4_STABILITY_LIMIT`]);
 //! - the sampled loop with zero-order hold is unstable: the spectral radius of the exact
 //!   one-sample map of an axis is `>= 1` ([`sampled_spectral_radius`]).
+//!
+//! The last two (and the dopri5 step limit with a continuous controller) read the closed loop
+//! from the controller kind's linear equivalent (`scenario::kinds`, [`LinearEquivalent`]):
+//! the law actually used, never raw gains read as eq. (11)'s. Kinds without one (kinematic,
+//! adaptive, contact-aware on switched radii) skip them; [`skipped`] says which and why.
 
 pub use crate::analysis::sampled_spectral_radius;
+use crate::analysis::LinearEquivalent;
+use crate::scenario::kinds::NoEquivalent;
 use crate::scenario::{num, Integrator, Scenario, Warning, CONTINUOUS_OUTPUT_INTERVAL};
 use crate::sim::{MAX_TRACKING_ERROR_M, MAX_VELOCITY_ERROR};
 use nalgebra::Vector3;
@@ -68,8 +75,10 @@ pub fn check(s: &Scenario) -> Result<Vec<Warning>, Issue> {
             });
         }
     }
-    if let Integrator::Rk4 { step } = s.plant.integrator {
-        let (axis, pole) = fastest_integrated_pole(s, &model);
+    let equivalent = linear_equivalent(s, &model);
+    if let (Integrator::Rk4 { step }, Some((axis, pole))) =
+        (s.plant.integrator, fastest_integrated_pole(s, &model))
+    {
         if pole * step > RK4_STABILITY_LIMIT {
             let which = if s.controller.sample_time > 0.0 {
                 "open-loop plant pole -D/M (the voltage is held between samples)"
@@ -89,11 +98,9 @@ pub fn check(s: &Scenario) -> Result<Vec<Warning>, Issue> {
         }
     }
     let ts = s.controller.sample_time;
-    if ts > 0.0 {
-        let (m, d) = (model.mass_diag(), model.damping_diag());
-        for i in 0..3 {
-            let rho =
-                sampled_spectral_radius(m[i], d[i], s.controller.kp[i], s.controller.kd[i], ts);
+    if let (true, Ok(eq)) = (ts > 0.0, equivalent) {
+        let kp = s.controller.law.spec().kp();
+        for (i, rho) in eq.sampled_spectral_radius(ts).into_iter().enumerate() {
             if rho.is_nan() || rho >= 1.0 {
                 warnings.push(Warning {
                     key: "controller.sample_time".into(),
@@ -101,13 +108,68 @@ pub fn check(s: &Scenario) -> Result<Vec<Warning>, Issue> {
                         "found {ts} s with kp[{i}] = {}, for which the sampled loop of the {} axis \
                          (zero-order hold, constant heading) has spectral radius {rho:.4}; expected \
                          < 1: the run will diverge (lower sample_time or kp)",
-                        s.controller.kp[i], AXES[i]
+                        kp[i], AXES[i]
                     ),
                 });
             }
         }
     }
     Ok(warnings)
+}
+
+/// The controller's closed loop on the nominal plant at constant heading, as its kind derives
+/// it (or why it has none).
+pub fn linear_equivalent(
+    s: &Scenario,
+    model: &Model<f64>,
+) -> Result<LinearEquivalent, NoEquivalent> {
+    s.controller
+        .law
+        .spec()
+        .linear_equivalent(model, &s.plant.model)
+}
+
+/// A load-time check that does not apply to the scenario's controller kind.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Skipped {
+    /// The key the check would warn about.
+    pub key: &'static str,
+    pub message: String,
+}
+
+/// The checks that [`check`] skips for this scenario, and why: those that need the closed
+/// loop, when the controller kind has no linear equivalent.
+pub fn skipped(s: &Scenario, model: &Model<f64>) -> Vec<Skipped> {
+    let Err(none) = linear_equivalent(s, model) else {
+        return Vec::new();
+    };
+    let name = s.controller.law.name();
+    let why = format!(
+        "kind \"{name}\" has no linear closed-loop equivalent: {}",
+        none.reason
+    );
+    let mut out = Vec::new();
+    if s.controller.sample_time > 0.0 {
+        out.push(Skipped {
+            key: "controller.sample_time",
+            message: format!(
+                "the zero-order-hold stability check (spectral radius of the sampled loop) is skipped: {why}"
+            ),
+        });
+    } else {
+        let (key, what) = match s.plant.integrator {
+            Integrator::Rk4 { .. } => ("plant.step", "the RK4 stability check of the step"),
+            Integrator::Dopri5 { .. } => (
+                "plant.integrator",
+                "the dopri5 step-count limit from the closed-loop poles",
+            ),
+        };
+        out.push(Skipped {
+            key,
+            message: format!("{what} is skipped: {why}"),
+        });
+    }
+    out
 }
 
 fn derived_model(s: &Scenario) -> Result<Model<f64>, Issue> {
@@ -175,8 +237,9 @@ fn size_limits(s: &Scenario, model: &Model<f64>) -> Result<(), Issue> {
             });
         }
     }
-    if let Integrator::Dopri5 { max_step, .. } = s.plant.integrator {
-        let (axis, pole) = fastest_integrated_pole(s, model);
+    if let (Integrator::Dopri5 { max_step, .. }, Some((axis, pole))) =
+        (s.plant.integrator, fastest_integrated_pole(s, model))
+    {
         let h = max_step.min(DOPRI5_STABILITY_LIMIT / pole);
         let steps = s.duration / h;
         if steps > MAX_STEPS {
@@ -234,8 +297,9 @@ fn initial_error(s: &Scenario) -> Result<(), Issue> {
 
 /// The fastest pole the integrator sees, as `(axis, |s|)`: with a sampled controller the
 /// plant runs open loop between samples (poles `0` and `-D_i / M_i`); with a continuous one,
-/// the closed-loop poles of `M s^2 + (D + K_d) s + K_p` (constant heading).
-pub fn fastest_integrated_pole(s: &Scenario, model: &Model<f64>) -> (&'static str, f64) {
+/// the closed-loop poles of the kind's linear equivalent (constant heading), `None` if it has
+/// none.
+pub fn fastest_integrated_pole(s: &Scenario, model: &Model<f64>) -> Option<(&'static str, f64)> {
     let mut best = ("x", 0.0);
     if s.controller.sample_time > 0.0 {
         let (m, d) = (model.mass_diag(), model.damping_diag());
@@ -246,10 +310,7 @@ pub fn fastest_integrated_pole(s: &Scenario, model: &Model<f64>) -> (&'static st
             }
         }
     } else {
-        let poles = model.closed_loop_poles(
-            &Vector3::from(s.controller.kp),
-            &Vector3::from(s.controller.kd),
-        );
+        let poles = linear_equivalent(s, model).ok()?.poles();
         for (i, p) in poles.iter().enumerate() {
             let mag = p.fast.norm();
             if mag > best.1 {
@@ -257,7 +318,7 @@ pub fn fastest_integrated_pole(s: &Scenario, model: &Model<f64>) -> (&'static st
             }
         }
     }
-    best
+    Some(best)
 }
 
 /// The instants the checks sample the reference at: the controller's instants (or every
@@ -298,10 +359,12 @@ fn reference_finite(s: &Scenario) -> Result<(), Issue> {
 
 /// The peak over the run of the feedforward voltage of eq. (11) along the reference,
 /// `max_t max_i |(B^-1(theta_d) (M q_d'' + (C(theta_d') + D) q_d'))_i|`, and the time it is
-/// reached. It is the controller's command with zero error (measurement = reference), sampled
-/// at the controller's instants (or every output interval), at most 100 000 of them.
+/// reached. It is eq. (11)'s command with zero error (measurement = reference), sampled at
+/// the controller's instants (or every output interval), at most 100 000 of them: the voltage
+/// the nominal plant needs to follow the reference exactly, whatever the controller kind
+/// (the gains multiply a zero error, so none are used).
 pub fn feedforward_peak(s: &Scenario, model: &Model<f64>) -> (f64, f64) {
-    let mut ctl = EnergyShaping::passivity(*model, Vector3::from(s.controller.kp));
+    let mut ctl = EnergyShaping::passivity(*model, Vector3::zeros());
     let mut peak = (0.0, 0.0);
     for t in check_times(s) {
         let r = s.reference.sample(t);

@@ -12,28 +12,41 @@
 
 use crate::metrics::{error_metrics, tracking_error};
 use crate::report::Run;
-use crate::scenario::{AdaptiveGains, ControllerKind, ControllerSpec, KinematicGains, Scenario};
+use crate::scenario::kinds::{passivity, Descriptor, Kind, Matched, KINDS};
+use crate::scenario::{ControllerSpec, Scenario};
 use crate::sim::Record;
 use nalgebra::Vector3;
-use omnipbc_core::{Kinematic, Model};
+use omnipbc_core::Model;
 use serde::Serialize;
+
+pub use crate::scenario::kinds::adaptive::{DEFAULT_GAMMA, DEFAULT_LAMBDA};
+pub use crate::scenario::kinds::computed_torque::{
+    matched_computed_torque_rate, velocity_step_peak,
+};
 
 /// The paper's `K_p`.
 pub const PAPER_KP: [f64; 3] = [20.0; 3];
 /// Cut-off of the first-order high-pass filter that defines voltage ripple, Hz.
 pub const RIPPLE_CUTOFF_HZ: f64 = 5.0;
-/// Default adaptation gain of the `adaptive` kind, V/m.
-pub const DEFAULT_GAMMA: f64 = 200.0;
-/// Default `lambda` of the `adaptive` kind, 1/s: below the bound
-/// `4 K_p D / (D^2 + 4 K_p M)` = 0.544 1/s of the paper's robot (docs/comparison.md).
-pub const DEFAULT_LAMBDA: f64 = 0.5;
+
+/// The kinds compared when `--controllers` is not given, comma-separated: those of the
+/// registry marked so (every kind but `p-regulator`, a regulator).
+pub fn default_controllers() -> String {
+    KINDS
+        .iter()
+        .filter(|d| d.compared_by_default)
+        .map(|d| d.name)
+        .collect::<Vec<_>>()
+        .join(",")
+}
 
 /// The reference passivity gains for matching.
 pub fn reference_kp(s: &Scenario) -> [f64; 3] {
-    if let Some(p) = s.compare.get(&ControllerKind::Passivity) {
-        p.kp
-    } else if s.controller.kind == ControllerKind::Passivity {
-        s.controller.kp
+    let passivity = <passivity::Gains as Kind>::NAME;
+    if let Some(p) = s.compare.get(passivity) {
+        p.law.spec().kp()
+    } else if s.controller.law.name() == passivity {
+        s.controller.law.spec().kp()
     } else {
         PAPER_KP
     }
@@ -45,91 +58,20 @@ pub fn dominant_rate(model: &Model<f64>, kp: &[f64; 3]) -> [f64; 3] {
     core::array::from_fn(|i| -poles[i].slow.re)
 }
 
-/// `max_t e(t) / v0` for the error `e` of `m e'' + d e' + k e = 0` after a unit step in the
-/// velocity error (`e(0) = 0`, `e'(0) = v0`), in s. Real roots `s1 != s2`:
-/// `e = v0 (exp(s1 t) - exp(s2 t)) / (s1 - s2)`, maximal at `t* = ln(s2 / s1) / (s1 - s2)`;
-/// a double root `s`: `e = v0 t exp(s t)`, `t* = -1 / s`; complex roots `sigma +- i w`:
-/// `e = v0 exp(sigma t) sin(w t) / w`, first maximum at `t* = atan2(w, -sigma) / w`.
-pub fn velocity_step_peak(m: f64, d: f64, k: f64) -> f64 {
-    let p = omnipbc_core::model::axis_poles(m, d, k);
-    let (s1, s2) = (p.slow, p.fast);
-    if s1.im != 0.0 {
-        let (sigma, w) = (s1.re, s1.im.abs());
-        let t = w.atan2(-sigma) / w;
-        (sigma * t).exp() * (w * t).sin() / w
-    } else if (s1.re - s2.re).abs() <= 1e-12 * s2.re.abs() {
-        let t = -1.0 / s1.re;
-        t * (s1.re * t).exp()
-    } else {
-        let (a, b) = (s1.re, s2.re);
-        let t = (b / a).ln() / (a - b);
-        ((a * t).exp() - (b * t).exp()) / (a - b)
-    }
-}
-
-/// Computed torque's critically damped rate `w` per axis whose velocity-step peak,
-/// `1 / (e w)` (from `e(t) = v0 t exp(-w t)`), equals the passivity law's.
-pub fn matched_computed_torque_rate(model: &Model<f64>, kp: &[f64; 3]) -> [f64; 3] {
-    let m = model.mass_diag();
-    let d = model.damping_diag();
-    core::array::from_fn(|i| 1.0 / (std::f64::consts::E * velocity_step_peak(m[i], d[i], kp[i])))
-}
-
-/// The matched default gains of `kind` (see the module docs).
+/// The matched default gains of `kind` (see the module docs; each kind's
+/// `Kind::matched_default` holds its rule).
 pub fn default_spec(
-    kind: ControllerKind,
+    kind: &Descriptor,
     model: &Model<f64>,
     kp_ref: [f64; 3],
     sample_time: f64,
 ) -> ControllerSpec {
-    let a = dominant_rate(model, &kp_ref);
-    let m = model.mass_diag();
-    let d = model.damping_diag();
-    let mut spec = ControllerSpec {
-        kind,
-        kp: kp_ref,
-        kd: [0.0; 3],
-        sample_time,
-        kinematic: None,
-        adaptive: None,
+    let m = Matched {
+        model,
+        kp_ref,
+        rate: dominant_rate(model, &kp_ref),
     };
-    match kind {
-        ControllerKind::Passivity | ControllerKind::PRegulator | ControllerKind::ContactAware => {}
-        ControllerKind::PdPlus => {
-            // K_d = D (as much damping injected as the robot has); K_p re-solved so that
-            // -a stays a root of M s^2 + (D + K_d) s + K_p.
-            spec.kd = d.into();
-            spec.kp = core::array::from_fn(|i| 2.0 * d[i] * a[i] - m[i] * a[i] * a[i]);
-        }
-        ControllerKind::ComputedTorque => {
-            // Critically damped, s^2 + 2 w s + w^2, with w chosen so that the peak error after
-            // a step in the velocity error equals the passivity law's (matched tracking).
-            let w = matched_computed_torque_rate(model, &kp_ref);
-            spec.kp = w.map(|wi| wi * wi);
-            spec.kd = w.map(|wi| 2.0 * wi);
-        }
-        ControllerKind::Kinematic => {
-            // Outer P gain a; kv = kff (injected damping equal to D, as for pd-plus);
-            // ki = 4 kff a_xy, so that the translational loop has roots -a and -2a (besides
-            // the fast one near -2 D / M); docs/comparison.md derives it.
-            let kff = Kinematic::model_feedforward(model);
-            spec.kp = a;
-            spec.kinematic = Some(KinematicGains {
-                kv: kff,
-                ki: 4.0 * kff * a[0],
-                kff: None,
-                integral_limit: crate::scenario::DEFAULT_INTEGRAL_LIMIT,
-            });
-        }
-        ControllerKind::Adaptive => {
-            spec.adaptive = Some(AdaptiveGains {
-                gamma: [DEFAULT_GAMMA; 3],
-                lambda: DEFAULT_LAMBDA,
-                bias_limit: crate::scenario::DEFAULT_BIAS_LIMIT,
-            });
-        }
-    }
-    spec
+    kind.matched_default(&m, sample_time)
 }
 
 /// Where a compared kind's gains come from.
@@ -146,9 +88,9 @@ pub enum GainSource {
 pub fn spec_for(
     s: &Scenario,
     model: &Model<f64>,
-    kind: ControllerKind,
+    kind: &Descriptor,
 ) -> (ControllerSpec, GainSource) {
-    match s.compare.get(&kind) {
+    match s.compare.get(kind.name) {
         Some(spec) => (*spec, GainSource::CompareTable),
         None => (
             default_spec(kind, model, reference_kp(s), s.controller.sample_time),
@@ -223,7 +165,7 @@ pub fn rows(run: &Run, windows: &[[f64; 2]]) -> Vec<CompareRow> {
             }
             let nan = f64::NAN;
             CompareRow {
-                controller: run.scenario.controller.kind.name(),
+                controller: run.scenario.controller.law.name(),
                 start: w[0],
                 end: w[1],
                 max_translation_error_m: m.map_or(nan, |m| m.max_translation_error_m),

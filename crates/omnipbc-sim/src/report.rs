@@ -1,6 +1,5 @@
 //! Building a run from a scenario, and writing its CSV and JSON.
 
-use crate::controllers::AnyController;
 use crate::hardware::{Driver, MeasurementSpec};
 use crate::metrics::{self, ErrorMetrics, LyapunovSample, StabilityCheck};
 use crate::noise::NoisySensor;
@@ -68,9 +67,7 @@ pub fn run(s: &Scenario) -> Run {
     // The robot parameters were validated when the scenario was loaded.
     let model =
         Model::new(s.robot).unwrap_or_else(|e| unreachable!("validated parameters rejected: {e}"));
-    let kp = Vector3::from(s.controller.kp);
-    let kd = Vector3::from(s.controller.kd);
-    let mut controller = AnyController::new(&s.controller, model);
+    let mut controller = s.controller.build(model);
     let mut sensor = NoisySensor::new(s.sensor);
     let q0 = match s.initial_pose {
         Some(p) => Vector3::from(p),
@@ -143,8 +140,8 @@ pub fn run(s: &Scenario) -> Run {
             )
         }
     };
-    let lyapunov = if s.controller.kind.has_eq12_energy() {
-        metrics::lyapunov_samples(&model, &kp, &kd, &records)
+    let lyapunov = if let Some((kp, kd)) = s.controller.law.spec().eq12_gains() {
+        metrics::lyapunov_samples(&model, &Vector3::from(kp), &Vector3::from(kd), &records)
     } else {
         // Eq. (12) is not this law's Lyapunov function: NaN columns, no stability summary.
         let nan = LyapunovSample {
@@ -239,13 +236,13 @@ impl Run {
             scenario: self.scenario.name.clone(),
             whole,
             windows,
-            stability: if self.scenario.controller.kind.has_eq12_energy() {
+            stability: if self.scenario.controller.law.spec().eq12_gains().is_some() {
                 metrics::stability_check(&self.lyapunov)
             } else {
                 None
             },
             passivity: stability::passivity_check(&self.passivity),
-            controller: self.scenario.controller.kind.name(),
+            controller: self.scenario.controller.law.name(),
             sample_time_s: self.scenario.controller.sample_time,
             duration_s: self.scenario.duration,
             complete: self.failure.is_none(),

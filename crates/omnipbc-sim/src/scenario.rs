@@ -9,9 +9,11 @@ use serde::{Deserialize, Deserializer};
 use std::collections::BTreeMap;
 use std::fmt;
 
-mod controllers;
+pub mod kinds;
 pub use crate::noise::SensorSpec;
-pub use controllers::{AdaptiveGains, KinematicGains, DEFAULT_BIAS_LIMIT, DEFAULT_INTEGRAL_LIMIT};
+pub use kinds::adaptive::DEFAULT_BIAS_LIMIT;
+pub use kinds::kinematic::DEFAULT_INTEGRAL_LIMIT;
+pub use kinds::{ControllerSpec, Descriptor, Law, RawGains, KINDS};
 
 /// A scenario file that cannot be used.
 #[derive(Debug, thiserror::Error)]
@@ -69,7 +71,7 @@ struct RawScenario {
     duration: f64,
     robot: RawRobot,
     trajectory: RawTrajectory,
-    controller: RawController,
+    controller: kinds::RawController,
     #[serde(default)]
     plant: RawPlant,
     #[serde(default)]
@@ -84,7 +86,7 @@ struct RawScenario {
     sensor: RawSensor,
     /// `[compare.<kind>]`: gains for `omnipbc compare`.
     #[serde(default)]
-    compare: BTreeMap<String, controllers::RawGains>,
+    compare: BTreeMap<String, RawGains>,
 }
 
 #[derive(Deserialize, Default)]
@@ -149,24 +151,6 @@ struct RawHeading {
     initial: Option<f64>,
     smoothing: Option<f64>,
     value: Option<f64>,
-}
-
-#[derive(Deserialize)]
-#[serde(deny_unknown_fields)]
-struct RawController {
-    kind: String,
-    #[serde(deserialize_with = "fixed")]
-    kp: [f64; 3],
-    #[serde(default, deserialize_with = "fixed_opt")]
-    kd: Option<[f64; 3]>,
-    sample_time: Option<f64>,
-    kv: Option<f64>,
-    ki: Option<f64>,
-    kff: Option<f64>,
-    integral_limit: Option<f64>,
-    gamma: Option<[f64; 3]>,
-    lambda: Option<f64>,
-    bias_limit: Option<f64>,
 }
 
 #[derive(Deserialize, Default)]
@@ -314,55 +298,6 @@ fn fixed_list<'de, D: Deserializer<'de>>(d: D) -> Result<Option<Vec<[f64; 2]>>, 
 
 // ---------------------------------------------------------------- validated types
 
-/// The controller law.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
-pub enum ControllerKind {
-    /// Eq. (11): energy shaping only.
-    Passivity,
-    /// Eq. (11) plus damping injection `-K_d e'` (PD+).
-    PdPlus,
-    /// Feedback linearisation: `tau = M (q_d'' - K_d e' - K_p e) + (C + D) q'`.
-    ComputedTorque,
-    /// Remark 4: `u = -B^-1 K_p e`.
-    PRegulator,
-    /// Velocity reference + P correction, inverse kinematics, per-wheel PI voltage loop.
-    Kinematic,
-    /// Eq. (11) with `B`, `M`, `C`, `D` from the measured per-wheel contact radii.
-    ContactAware,
-    /// Eq. (11) minus an adaptive per-wheel voltage bias.
-    Adaptive,
-}
-
-impl ControllerKind {
-    pub fn name(self) -> &'static str {
-        match self {
-            ControllerKind::Passivity => "passivity",
-            ControllerKind::PdPlus => "pd-plus",
-            ControllerKind::ComputedTorque => "computed-torque",
-            ControllerKind::PRegulator => "p-regulator",
-            ControllerKind::Kinematic => "kinematic",
-            ControllerKind::ContactAware => "contact-aware",
-            ControllerKind::Adaptive => "adaptive",
-        }
-    }
-}
-
-/// The controller section.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct ControllerSpec {
-    pub kind: ControllerKind,
-    /// diag(K_p) (units per kind: docs/controllers.md).
-    pub kp: [f64; 3],
-    /// diag(K_d); zeros for kinds without it.
-    pub kd: [f64; 3],
-    /// s; 0 = continuous-time.
-    pub sample_time: f64,
-    /// The `kinematic` kind's speed loop.
-    pub kinematic: Option<KinematicGains>,
-    /// The `adaptive` kind's update law.
-    pub adaptive: Option<AdaptiveGains>,
-}
-
 /// Which plant model.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum PlantModel {
@@ -416,8 +351,8 @@ pub struct Scenario {
     pub true_robot: Option<RobotParams<f64>>,
     /// Measurement noise (`[sensor]`); none by default.
     pub sensor: SensorSpec,
-    /// Gains per kind from `[compare.<kind>]` tables, for `omnipbc compare`.
-    pub compare: BTreeMap<ControllerKind, ControllerSpec>,
+    /// Gains per kind (by name) from `[compare.<kind>]` tables, for `omnipbc compare`.
+    pub compare: BTreeMap<&'static str, ControllerSpec>,
 }
 
 /// Output interval of a continuous-time controller, s (the contract's 0.01 s).
@@ -430,7 +365,8 @@ pub const DEFAULT_STEP: f64 = 0.001;
 /// estimate is rounding noise and the step size collapses.
 pub const MIN_RTOL: f64 = 100.0 * f64::EPSILON;
 
-pub(crate) struct Ctx<'a> {
+/// The file being validated, which every error names; only the loader builds one.
+pub struct Ctx<'a> {
     file: &'a str,
 }
 
@@ -965,46 +901,21 @@ fn validate(raw: RawScenario, ctx: &Ctx<'_>) -> Result<(Scenario, Vec<Warning>),
 
     // [controller]
     let c = &raw.controller;
-    let kind = controllers::parse_kind(ctx, "controller.kind", &c.kind)?;
-    let gains = controllers::RawGains {
-        kp: Some(c.kp),
-        kd: c.kd,
-        kv: c.kv,
-        ki: c.ki,
-        kff: c.kff,
-        integral_limit: c.integral_limit,
-        gamma: c.gamma,
-        lambda: c.lambda,
-        bias_limit: c.bias_limit,
-    };
+    let kind = kinds::parse_kind(ctx, "controller.kind", &c.kind)?;
     let controller =
-        controllers::validate_controller(ctx, "controller", kind, &gains, c.sample_time)?;
+        kinds::validate_controller(ctx, "controller", kind, &c.gains(), c.sample_time)?;
     let sample_time = controller.sample_time;
     let mut compare = BTreeMap::new();
     for (name, g) in &raw.compare {
-        let k = controllers::parse_kind(ctx, &format!("compare.{name}"), name)?;
+        let k = kinds::parse_kind(ctx, &format!("compare.{name}"), name)?;
         compare.insert(
-            k,
-            controllers::validate_controller(
-                ctx,
-                &format!("compare.{name}"),
-                k,
-                g,
-                Some(sample_time),
-            )?,
+            k.name,
+            kinds::validate_controller(ctx, &format!("compare.{name}"), k, g, Some(sample_time))?,
         );
     }
-    warnings.extend(controllers::adaptive_warning(
-        "controller",
-        &controller,
-        &robot,
-    ));
-    for (k, spec) in &compare {
-        warnings.extend(controllers::adaptive_warning(
-            &format!("compare.{}", k.name()),
-            spec,
-            &robot,
-        ));
+    warnings.extend(controller.law.spec().warnings("controller", &robot));
+    for (name, spec) in &compare {
+        warnings.extend(spec.law.spec().warnings(&format!("compare.{name}"), &robot));
     }
 
     // [sensor]

@@ -157,7 +157,7 @@ mod tests {
         let mut heavy = RobotParams::paper();
         heavy.mass = 40.0;
         let plant = Model::new(heavy).expect("valid");
-        let kp = Vector3::from(s.controller.kp);
+        let kp = Vector3::from(s.controller.law.spec().kp());
         let mut ctrl = EnergyShaping::passivity(nominal, kp);
         let q0 = Vector3::from(s.initial_pose.expect("pose"));
         let out = sim::simulate(

@@ -888,7 +888,7 @@ mod tests {
             let p = prep.points()[i].clone();
             assert_eq!(s.true_robot.expect("plant.true").mass, p[0]);
             assert_eq!(s.robot.mass, 33.0);
-            assert_eq!(s.controller.kp[0], p[1]);
+            assert_eq!(s.controller.law.spec().kp()[0], p[1]);
         }
     }
 

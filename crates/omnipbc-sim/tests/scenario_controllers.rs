@@ -5,7 +5,7 @@ use nalgebra::Vector3;
 use omnipbc_core::Model;
 use omnipbc_sim::compare;
 use omnipbc_sim::report;
-use omnipbc_sim::scenario::{ControllerKind, Scenario};
+use omnipbc_sim::scenario::{Law, Scenario, KINDS};
 
 fn paper() -> String {
     std::fs::read_to_string(
@@ -45,12 +45,15 @@ fn every_kind_parses_with_its_keys() {
         "[controller]\nkind = \"contact-aware\"\nkp = [20.0, 20.0, 20.0]",
         "[controller]\nkind = \"adaptive\"\nkp = [20.0, 20.0, 20.0]\ngamma = [200.0, 200.0, 200.0]\nlambda = 1.0",
     ];
-    for (t, kind) in tables.iter().zip(ControllerKind::ALL) {
+    assert_eq!(tables.len(), KINDS.len());
+    for (t, kind) in tables.iter().zip(KINDS) {
         let (s, _) = Scenario::parse(&with_controller(t, ""), "t.toml").unwrap();
-        assert_eq!(s.controller.kind, kind);
+        assert_eq!(s.controller.law.name(), kind.name);
     }
     let (s, _) = Scenario::parse(&with_controller(tables[4], ""), "t.toml").unwrap();
-    let k = s.controller.kinematic.unwrap();
+    let Law::Kinematic(k) = s.controller.law else {
+        panic!("{:?}", s.controller.law)
+    };
     assert_eq!((k.kv, k.ki, k.kff, k.integral_limit), (5.8, 3.0, None, 4.0));
 }
 
@@ -150,9 +153,12 @@ fn compare_and_sensor_errors_name_the_key() {
         "t.toml",
     )
     .unwrap();
-    let pd = s.compare[&ControllerKind::PdPlus];
+    let pd = s.compare["pd-plus"];
+    let Law::PdPlus(g) = pd.law else {
+        panic!("{:?}", pd.law)
+    };
     assert_eq!(
-        (pd.kp, pd.kd, pd.sample_time),
+        (g.kp, g.kd, pd.sample_time),
         ([30.0; 3], [5.0, 5.0, 1.0], 0.01)
     );
 }
@@ -164,17 +170,17 @@ fn compare_and_sensor_errors_name_the_key() {
 fn every_kind_tracks_the_paper_circle() {
     let (s, _) = Scenario::parse(&paper(), "paper").unwrap();
     let model = Model::new(s.robot).unwrap();
-    for kind in ControllerKind::ALL {
+    for kind in KINDS {
         let (spec, _) = compare::spec_for(&s, &model, kind);
         let run = report::run(&compare::with_controller(&s, spec));
-        assert!(run.failure.is_none(), "{}", kind.name());
+        assert!(run.failure.is_none(), "{}", kind.name);
         let m = run.metrics();
         let e = m.whole.max_translation_error_m;
-        if kind == ControllerKind::PRegulator {
+        if kind.name == "p-regulator" {
             assert!(e > 0.1, "p-regulator lags the circle: {e}");
         } else {
-            assert!(e < 6e-3, "{}: max translation error {e} m", kind.name());
-            assert!(m.whole.max_heading_error_rad < 1e-2, "{}", kind.name());
+            assert!(e < 6e-3, "{}: max translation error {e} m", kind.name);
+            assert!(m.whole.max_heading_error_rad < 1e-2, "{}", kind.name);
         }
     }
 }
@@ -308,14 +314,15 @@ fn passivity_has_the_least_ripple_under_noise() {
         .join("../../scenarios/paper-circle-noise.toml");
     let (s, _) = Scenario::load(&path).unwrap();
     let model = Model::new(s.robot).unwrap();
-    let row = |kind| {
+    let row = |name: &str| {
+        let kind = omnipbc_sim::scenario::Descriptor::find(name).unwrap();
         let (spec, _) = compare::spec_for(&s, &model, kind);
         let run = report::run(&compare::with_controller(&s, spec));
         compare::rows(&run, &[[10.0, 30.0]]).remove(0)
     };
-    let p = row(ControllerKind::Passivity);
-    let d = row(ControllerKind::PdPlus);
-    let c = row(ControllerKind::ComputedTorque);
+    let p = row("passivity");
+    let d = row("pd-plus");
+    let c = row("computed-torque");
     assert!(p.voltage_ripple_v < 0.5 * d.voltage_ripple_v, "{p:?} {d:?}");
     assert!(p.voltage_ripple_v < 0.5 * c.voltage_ripple_v, "{p:?} {c:?}");
     let best = d.rms_translation_error_m.min(c.rms_translation_error_m);
