@@ -1,5 +1,5 @@
 //! `pd-plus`: eq. (11) with damping injection, `u = B^-1 (M q_d'' + (C + D) q_d' - K_p e -
-//! K_d e')`, Paden and Panja's PD+ (the paper's ref. [20]).
+//! K_d e')`, Paden and Panja's PD+ (the paper's ref. \[20\]).
 
 use super::{Table, required_kd, Kind, Matched, NoEquivalent, RawGains, ShapingGains, Spec};
 use crate::analysis::LinearEquivalent;
