@@ -21,6 +21,7 @@
 //! | eq. (11) + adaptive wheel bias | [`adaptive::AdaptiveBias`] |
 //! | eq. (10) / (12) | [`energy::lyapunov`], [`energy::lyapunov_rate`] |
 //! | Table 1 `beta0, beta1, beta2` | [`Model::beta0`] and siblings |
+//! | one sample: measure, compute, apply | [`io::sample`] over [`io::Sensor`] and [`io::Actuator`] |
 //!
 //! ```
 //! use omnipbc_core::{params::RobotParams, Model};
@@ -40,6 +41,7 @@ pub mod contact;
 pub mod contact_aware;
 pub mod controller;
 pub mod energy;
+pub mod io;
 pub mod kinematic;
 pub mod model;
 pub mod params;
@@ -51,6 +53,7 @@ pub use computed_torque::{ComputedTorque, PRegulator};
 pub use contact::PerWheelModel;
 pub use contact_aware::ContactAware;
 pub use controller::{ControlOutput, Controller, EnergyShaping, Measurement};
+pub use io::{sample, Actuator, Sample, Sensor, VoltageLimit};
 pub use kinematic::Kinematic;
 pub use model::{AxisPoles, Model};
 pub use params::{BackEmf, ContactRadius, MotorParams, ParamError, RobotParams};

@@ -146,7 +146,7 @@ impl Driver {
     }
 }
 
-impl Actuator for Driver {
+impl Actuator<f64> for Driver {
     fn apply(&mut self, u: &Vector3<f64>) -> Vector3<f64> {
         u.map(|v| self.apply_one(v))
     }

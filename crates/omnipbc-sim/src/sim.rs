@@ -29,9 +29,28 @@ use crate::plant::Plant;
 use nalgebra::Vector3;
 use omnipbc_core::{ControlOutput, Controller, Measurement, RefSample, Trajectory};
 
-/// What the controller reads: a sensor maps the true plant state to a measurement.
+/// A simulated sensor: it maps the true plant state to a measurement. [`AtState`] binds it
+/// to the state at a sample instant, which makes it the core's [`omnipbc_core::Sensor`], the
+/// trait a firmware implements over its encoders.
 pub trait Sensor<P: Plant> {
+    /// The measurement at `t` of the plant in state `x`.
     fn measure(&mut self, t: f64, plant: &P, x: &P::State) -> Measurement<f64>;
+}
+
+/// A simulated sensor bound to the plant's state at one instant: the core's sensor trait.
+pub struct AtState<'a, S, P: Plant> {
+    /// The simulated sensor.
+    pub sensor: &'a mut S,
+    /// The plant.
+    pub plant: &'a P,
+    /// Its state at the instant measured.
+    pub x: &'a P::State,
+}
+
+impl<S: Sensor<P>, P: Plant> omnipbc_core::Sensor<f64> for AtState<'_, S, P> {
+    fn measure(&mut self, t: f64) -> Measurement<f64> {
+        self.sensor.measure(t, self.plant, self.x)
+    }
 }
 
 /// Reads the true pose and velocity.
@@ -44,25 +63,12 @@ impl<P: Plant> Sensor<P> for IdealSensor {
     }
 }
 
-/// What stands between the controller's command and the motor terminals.
-pub trait Actuator {
-    fn apply(&mut self, u: &Vector3<f64>) -> Vector3<f64>;
-}
+/// What stands between the controller's command and the motor terminals: the core's trait,
+/// which a firmware implements over its PWM outputs.
+pub use omnipbc_core::Actuator;
 
-/// Each `u_i` clamped to `+-limit` on its own (the contract's `voltage_limit`).
-#[derive(Clone, Copy, Debug, Default)]
-pub struct VoltageLimit {
-    pub limit: Option<f64>,
-}
-
-impl Actuator for VoltageLimit {
-    fn apply(&mut self, u: &Vector3<f64>) -> Vector3<f64> {
-        match self.limit {
-            Some(l) => u.map(|v| v.clamp(-l, l)),
-            None => *u,
-        }
-    }
-}
+/// Each `u_i` clamped to `+-limit` on its own (the contract's `voltage_limit`): the core's.
+pub type VoltageLimit = omnipbc_core::VoltageLimit<f64>;
 
 /// How the plant is integrated.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -346,7 +352,7 @@ where
     C: Controller<f64>,
     R: Trajectory<f64>,
     S: Sensor<P>,
-    A: Actuator,
+    A: Actuator<f64>,
 {
     let n = cfg.intervals();
     let dt = cfg.row_interval();
@@ -371,10 +377,22 @@ where
     let continuous = matches!(cfg.timing, Timing::Continuous { .. });
     for k in 0..=n {
         let t = k as f64 * dt;
-        let meas = sensor.measure(t, plant, &x);
         let r = reference.sample(t);
-        let command = controller.update(&meas, &r);
-        let u = actuator.apply(&command.u);
+        let omnipbc_core::Sample {
+            measurement: meas,
+            command,
+            u,
+        } = omnipbc_core::sample(
+            t,
+            &r,
+            &mut AtState {
+                sensor: &mut *sensor,
+                plant,
+                x: &x,
+            },
+            controller,
+            actuator,
+        );
         // The mode the held voltage leads to (recorded as an event when advancing).
         let mode_now = plant.next_mode(t, &x, &u, mode);
         let q = plant.pose(&x);
@@ -409,9 +427,13 @@ where
                     _ => t_next,
                 };
                 let mut u_of = |tt: f64, xx: &P::State| {
-                    let m = sensor.measure(tt, plant, xx);
                     let rr = reference.sample(tt);
-                    actuator.apply(&controller.update(&m, &rr).u)
+                    let mut at = AtState {
+                        sensor: &mut *sensor,
+                        plant,
+                        x: xx,
+                    };
+                    omnipbc_core::sample(tt, &rr, &mut at, &mut *controller, &mut *actuator).u
                 };
                 res = integ.advance(&mut u_of, ta, &xa, tb, &mut mode, &mut events);
                 match res {
