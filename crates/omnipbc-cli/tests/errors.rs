@@ -445,6 +445,14 @@ fn text_cases() -> Vec<Case> {
             "q_d = [",
             "a heading within 1e6 rad",
         ),
+        // Defect 6: a gain of 1.7e308 gave null metrics.
+        case(
+            "gain-beyond-bound",
+            e("kp = ", "kp = [1.7e308, 20.0, 20.0]"),
+            "controller.kp[0]",
+            "found 1.7e308",
+            "a gain of at most 1e12",
+        ),
         // Defect 8: a kind with control characters was echoed raw, forging a line.
         case(
             "control-characters",

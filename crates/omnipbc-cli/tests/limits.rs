@@ -99,3 +99,41 @@ fn counts_beyond_the_limits_are_refused_before_allocating() {
     );
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
 }
+
+/// Defect 11: numbers in messages printed in fixed notation with hundreds of digits
+/// ("spectral radius 18773971801532953823...0000", "kp[0] = 0.000000000001").
+#[test]
+fn numbers_in_messages_are_compact() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let text = common::edit(
+        &common::edit(&paper(), "kp = ", "kp = [1e12, 1e12, 1e-12]"),
+        "sample_time = ",
+        "sample_time = 0.1",
+    );
+    std::fs::write(tmp.path().join("s.toml"), text).expect("write");
+    let o = Command::new(BIN)
+        .current_dir(tmp.path())
+        .args(["run", "s.toml", "--out", "out", "--no-plots"])
+        .output()
+        .expect("run");
+    let err = stderr(&o);
+    assert!(err.contains("spectral radius"), "{err}");
+    assert!(
+        err.contains("kp[0] = 1000000000000,") || err.contains("kp[0] = 1e12,"),
+        "{err}"
+    );
+    // The longest run of digits in any message: a 1e12 gain (13 digits) at most.
+    let longest = err
+        .split(|c: char| !c.is_ascii_digit())
+        .map(str::len)
+        .max()
+        .unwrap_or(0);
+    assert!(longest <= 13, "a number of {longest} digits in: {err}");
+    // The radius itself in scientific form: `spectral radius 1.2345e56;`.
+    let radius = err
+        .split("spectral radius ")
+        .nth(1)
+        .and_then(|r| r.split(';').next())
+        .expect("a radius");
+    assert!(radius.contains('e') && radius.len() <= 12, "{radius}");
+}

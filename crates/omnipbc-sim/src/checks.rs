@@ -27,6 +27,7 @@ use crate::analysis::LinearEquivalent;
 use crate::scenario::kinds::NoEquivalent;
 use crate::scenario::{num, Integrator, Scenario, Warning, CONTINUOUS_OUTPUT_INTERVAL};
 use crate::sim::{MAX_TRACKING_ERROR_M, MAX_VELOCITY_ERROR};
+use crate::text::fixed;
 use nalgebra::Vector3;
 use omnipbc_core::{Controller, EnergyShaping, Measurement, Model, Trajectory};
 
@@ -76,9 +77,13 @@ pub fn check(s: &Scenario) -> Result<Vec<Warning>, Issue> {
             warnings.push(Warning {
                 key: "robot.motor.voltage_limit".into(),
                 message: format!(
-                    "found {limit} V, but the reference needs {u:.4} V of feedforward alone \
-                     (B^-1 (M q_d'' + (C + D) q_d') of eq. (11), at t = {t} s); expected a \
-                     limit >= {u:.4} V, or a slower trajectory: the motors will saturate"
+                    "found {} V, but the reference needs {} V of feedforward alone \
+                     (B^-1 (M q_d'' + (C + D) q_d') of eq. (11), at t = {} s); expected a \
+                     limit >= {} V, or a slower trajectory: the motors will saturate",
+                    num(limit),
+                    fixed(u, 4),
+                    num(t),
+                    fixed(u, 4)
                 ),
             });
         }
@@ -96,10 +101,12 @@ pub fn check(s: &Scenario) -> Result<Vec<Warning>, Issue> {
             warnings.push(Warning {
                 key: "plant.step".into(),
                 message: format!(
-                    "found {step} s, so |s| h = {:.3} for the {axis} axis' {which} of magnitude |s| = {pole:.4} 1/s; \
+                    "found {} s, so |s| h = {} for the {axis} axis' {which} of magnitude |s| = {} 1/s; \
                      expected |s| h <= {RK4_STABILITY_LIMIT} (RK4's stability limit), i.e. a step \
                      <= {:.3e} s: the integration itself will blow up",
-                    pole * step,
+                    num(step),
+                    fixed(pole * step, 3),
+                    fixed(pole, 4),
                     RK4_STABILITY_LIMIT / pole
                 ),
             });
@@ -113,10 +120,13 @@ pub fn check(s: &Scenario) -> Result<Vec<Warning>, Issue> {
                 warnings.push(Warning {
                     key: "controller.sample_time".into(),
                     message: format!(
-                        "found {ts} s with kp[{i}] = {}, for which the sampled loop of the {} axis \
-                         (zero-order hold, constant heading) has spectral radius {rho:.4}; expected \
+                        "found {} s with kp[{i}] = {}, for which the sampled loop of the {} axis \
+                         (zero-order hold, constant heading) has spectral radius {}; expected \
                          < 1: the run will diverge (lower sample_time or kp)",
-                        kp[i], AXES[i]
+                        num(ts),
+                        num(kp[i]),
+                        AXES[i],
+                        fixed(rho, 4)
                     ),
                 });
             }

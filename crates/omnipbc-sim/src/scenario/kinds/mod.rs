@@ -372,7 +372,24 @@ impl Table<'_> {
     }
 }
 
-/// Each of `v` finite and > 0, else an error at `key[i]`.
+/// The largest gain any kind takes, in its own SI unit. At the divergence limit (1e3 m of
+/// error) a gain of 1e12 already asks for about 1e15 V; beyond it the run's arithmetic says
+/// nothing (a `kp` of 1.7e308 made every metric null).
+pub const MAX_GAIN: f64 = 1e12;
+
+/// `v` at `key` no larger than [`MAX_GAIN`].
+fn bounded(ctx: &Ctx<'_>, key: &str, v: f64) -> Result<(), ScenarioError> {
+    if v > MAX_GAIN {
+        return Err(ctx.invalid(
+            key,
+            crate::text::num(v),
+            format!("a gain of at most {MAX_GAIN:e}, where the command's arithmetic still means something"),
+        ));
+    }
+    Ok(())
+}
+
+/// Each of `v` finite, > 0 and at most [`MAX_GAIN`], else an error at `key[i]`.
 pub(crate) fn positive_all(
     ctx: &Ctx<'_>,
     key: &str,
@@ -381,8 +398,9 @@ pub(crate) fn positive_all(
 ) -> Result<(), ScenarioError> {
     for (i, k) in v.iter().enumerate() {
         if !(k.is_finite() && *k > 0.0) {
-            return Err(ctx.invalid(&format!("{key}[{i}]"), k, what));
+            return Err(ctx.invalid(&format!("{key}[{i}]"), crate::text::num(*k), what));
         }
+        bounded(ctx, &format!("{key}[{i}]"), *k)?;
     }
     Ok(())
 }
@@ -409,10 +427,11 @@ pub(crate) fn required_kd(
         if !(v.is_finite() && ok) {
             return Err(ctx.invalid(
                 &format!("{}[{i}]", table.key("kd")),
-                v,
+                crate::text::num(*v),
                 positive.unwrap_or("a finite number >= 0"),
             ));
         }
+        bounded(ctx, &format!("{}[{i}]", table.key("kd")), *v)?;
     }
     Ok(kd)
 }
