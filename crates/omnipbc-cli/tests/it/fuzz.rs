@@ -6,10 +6,10 @@
 //!
 //! `OMNIPBC_FUZZ_CASES` (default 20 000) inputs for the loader, `OMNIPBC_FUZZ_RUNS` (default
 //! 200) for the binary, `OMNIPBC_FUZZ_SEED` (default 6) to vary them. The full run:
-//! `OMNIPBC_FUZZ_CASES=100000 OMNIPBC_FUZZ_RUNS=1000 cargo test -p omnipbc-cli --test fuzz -- --nocapture`.
+//! `OMNIPBC_FUZZ_CASES=100000 OMNIPBC_FUZZ_RUNS=1000 cargo test -p omnipbc-cli --test it fuzz:: -- --nocapture`.
 //! Files in tests/corpus/ start with `# expect: KEY` and are regression tests.
 
-mod common;
+use crate::common;
 
 use common::{listing, run_text, scenarios_dir, stderr};
 use omnipbc_sim::checks;

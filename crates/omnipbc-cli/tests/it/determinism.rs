@@ -1,6 +1,6 @@
 //! The same scenario gives bit-identical timeseries.csv and metrics.json on every run.
 
-mod common;
+use crate::common;
 
 use common::{run_file, scenarios_dir};
 use std::path::Path;

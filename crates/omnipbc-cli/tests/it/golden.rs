@@ -8,7 +8,7 @@
 //! names the columns that changed. The new file may have more columns than the golden one only
 //! if they are listed in [`NEW_COLUMNS`]; they are dropped before comparing.
 
-mod common;
+use crate::common;
 
 use common::{run_file, scenarios_dir};
 use sha2::{Digest, Sha256};

@@ -2,7 +2,7 @@
 //! "Faults during a run"): exit 1 with the time and the cause, results kept only in a
 //! directory marked partial; warnings on stderr whose thresholds come from closed forms.
 
-mod common;
+use crate::common;
 
 use common::{edit, listing, paper, run_text, stderr};
 use std::path::Path;

@@ -16,7 +16,7 @@ use omnipbc_sim::wheels::{
 };
 use proptest::prelude::*;
 
-const NOMINAL: &str = include_str!("../../../scenarios/paper-circle-nominal.toml");
+const NOMINAL: &str = include_str!("../../../../scenarios/paper-circle-nominal.toml");
 
 // The paper's "Simulations" parameters.
 const M: f64 = 33.0;

@@ -5,7 +5,7 @@ use omnipbc_sim::report::{self, Run};
 use omnipbc_sim::scenario::Scenario;
 use proptest::prelude::*;
 
-const PAPER: &str = include_str!("../../../scenarios/paper-circle.toml");
+const PAPER: &str = include_str!("../../../../scenarios/paper-circle.toml");
 
 fn with(replace: &[(&str, &str)], append: &str) -> String {
     let mut s = PAPER.to_string();
@@ -222,7 +222,7 @@ proptest! {
     }
 }
 
-const EXPERIMENT: &str = include_str!("../../../scenarios/paper-experiment.toml");
+const EXPERIMENT: &str = include_str!("../../../../scenarios/paper-experiment.toml");
 
 /// The paper's experiment with every non-ideality on: it completes, the stick-slip friction
 /// changes mode a bounded number of times (each wheel's rim speed reverses a few times per

@@ -2,7 +2,7 @@
 //! the value found and what is expected, and nothing is written. The table in docs/errors.md
 //! must show exactly the message each case produces.
 
-mod common;
+use crate::common;
 
 use common::{edit, listing, paper, run_file, run_text, stderr};
 use std::path::Path;

@@ -1,0 +1,15 @@
+//! The integration tests of the `omnipbc` binary, one module per subject, in one test binary
+//! (`cargo test -p omnipbc-cli --test it`; one module: `... --test it fuzz::`). Their inputs
+//! are in `tests/seeds/`, `tests/corpus/` and `scenarios/`, the golden outputs in
+//! `tests/golden/`.
+
+mod analysis_cli;
+mod cli;
+mod common;
+mod compare;
+mod determinism;
+mod errors;
+mod faults;
+mod fuzz;
+mod golden;
+mod issue3_wheels;
