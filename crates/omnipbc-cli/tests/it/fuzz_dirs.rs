@@ -9,7 +9,7 @@
 //!
 //! `OMNIPBC_FUZZ_DIRS` sets the number of cases (default 60), `OMNIPBC_FUZZ_SEED` the seed.
 
-mod common;
+use crate::common;
 
 use common::{paper, stderr, BIN, MARKER};
 use std::collections::BTreeMap;

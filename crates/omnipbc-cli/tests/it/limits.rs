@@ -3,7 +3,7 @@
 //! aborting on a 2.4 TB allocation (exit 134), `analyze damping --points 100000000000`
 //! aborting after creating DIR, and a grid whose size overflows wrapping to 5 runs.
 
-mod common;
+use crate::common;
 
 use common::{listing, paper, stderr, BIN};
 use std::process::Command;

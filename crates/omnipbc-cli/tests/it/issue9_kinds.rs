@@ -1,7 +1,7 @@
 //! Issue 9: the checks and `omnipbc model` use the closed loop of the controller kind actually
 //! used, not its `kp`/`kd` read as eq. (11)'s gains.
 
-mod common;
+use crate::common;
 
 use common::{listing, paper, run_text, stderr, BIN};
 use std::process::Command;

@@ -3,7 +3,7 @@
 //! defects were reproduced on the code before the policy (a `--force` with `--out .`
 //! emptied the working directory).
 
-mod common;
+use crate::common;
 
 use common::{edit, listing, paper, stderr, BIN, MARKER};
 use std::fs;
