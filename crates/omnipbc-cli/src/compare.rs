@@ -316,7 +316,7 @@ pub fn compare(
     rows.sort_by(|a, b| a.start.total_cmp(&b.start).then(a.end.total_cmp(&b.end)));
     let doc = CompareDoc {
         scenario: &scenario.name,
-        sample_time_s: scenario.controller.sample_time,
+        sample_time_s: scenario.controller.timing.sample_time(),
         ripple_filter: ripple_filter(),
         control_effort: "integral of u^T u dt over the window, u held between samples",
         sensor_pose_noise: scenario.sensor.pose_noise,

@@ -163,9 +163,9 @@ pub fn model(
     // The closed loop of the law actually used (its kind's linear equivalent), or why none.
     let equivalent = checks::linear_equivalent(&s, &model);
     let poles = equivalent.as_ref().ok().map(|eq| eq.poles());
-    let ts = s.controller.sample_time;
-    let radius = match &equivalent {
-        Ok(eq) if ts > 0.0 => Some(eq.sampled_spectral_radius(ts)),
+    let ts = s.controller.timing.sample_time();
+    let radius = match (&equivalent, s.controller.timing.period()) {
+        (Ok(eq), Some(period)) => Some(eq.sampled_spectral_radius(period)),
         _ => None,
     };
     let settling: Option<Vec<f64>> = poles.map(|p| p.iter().map(analysis::settling_time).collect());

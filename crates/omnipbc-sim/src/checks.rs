@@ -25,7 +25,7 @@
 pub use crate::analysis::sampled_spectral_radius;
 use crate::analysis::LinearEquivalent;
 use crate::scenario::kinds::NoEquivalent;
-use crate::scenario::{num, Integrator, Scenario, Warning, CONTINUOUS_OUTPUT_INTERVAL};
+use crate::scenario::{num, Integrator, Scenario, Warning};
 use crate::sim::{MAX_TRACKING_ERROR_M, MAX_VELOCITY_ERROR};
 use crate::text::fixed;
 use nalgebra::Vector3;
@@ -93,7 +93,7 @@ pub fn check(s: &Scenario) -> Result<Vec<Warning>, Issue> {
         (s.plant.integrator, fastest_integrated_pole(s, &model))
     {
         if pole * step > RK4_STABILITY_LIMIT {
-            let which = if s.controller.sample_time > 0.0 {
+            let which = if s.controller.timing.is_sampled() {
                 "open-loop plant pole -D/M (the voltage is held between samples)"
             } else {
                 "closed-loop pole (continuous controller)"
@@ -112,8 +112,7 @@ pub fn check(s: &Scenario) -> Result<Vec<Warning>, Issue> {
             });
         }
     }
-    let ts = s.controller.sample_time;
-    if let (true, Ok(eq)) = (ts > 0.0, equivalent) {
+    if let (Some(ts), Ok(eq)) = (s.controller.timing.period(), equivalent) {
         let kp = s.controller.law.spec().kp();
         for (i, rho) in eq.sampled_spectral_radius(ts).into_iter().enumerate() {
             if rho.is_nan() || rho >= 1.0 {
@@ -167,7 +166,7 @@ pub fn skipped(s: &Scenario, model: &Model<f64>) -> Vec<Skipped> {
         none.reason
     );
     let mut out = Vec::new();
-    if s.controller.sample_time > 0.0 {
+    if s.controller.timing.is_sampled() {
         out.push(Skipped {
             key: "controller.sample_time",
             message: format!(
@@ -221,12 +220,7 @@ fn derived_model(s: &Scenario) -> Result<Model<f64>, Issue> {
 }
 
 fn size_limits(s: &Scenario, model: &Model<f64>) -> Result<(), Issue> {
-    let ts = s.controller.sample_time;
-    let row = if ts > 0.0 {
-        ts
-    } else {
-        CONTINUOUS_OUTPUT_INTERVAL
-    };
+    let row = s.controller.timing.row_interval();
     let rows = s.duration / row + 1.0;
     if rows > MAX_ROWS {
         return Err(Issue {
@@ -328,7 +322,7 @@ fn initial_error(s: &Scenario) -> Result<(), Issue> {
 /// none.
 pub fn fastest_integrated_pole(s: &Scenario, model: &Model<f64>) -> Option<(&'static str, f64)> {
     let mut best = ("x", 0.0);
-    if s.controller.sample_time > 0.0 {
+    if s.controller.timing.is_sampled() {
         let (m, d) = (model.mass_diag(), model.damping_diag());
         for i in 0..3 {
             let p = d[i] / m[i];
@@ -351,12 +345,7 @@ pub fn fastest_integrated_pole(s: &Scenario, model: &Model<f64>) -> Option<(&'st
 /// The instants the checks sample the reference at: the controller's instants (or every
 /// output interval), at most 100 000 of them spread evenly over the run.
 fn check_times(s: &Scenario) -> impl Iterator<Item = f64> + '_ {
-    let ts = s.controller.sample_time;
-    let row = if ts > 0.0 {
-        ts
-    } else {
-        CONTINUOUS_OUTPUT_INTERVAL
-    };
+    let row = s.controller.timing.row_interval();
     let rows = ((s.duration / row + 1e-9).floor() as usize).max(1);
     let n = rows.min(MAX_VOLTAGE_SAMPLES);
     (0..=n).map(move |k| s.duration * k as f64 / n as f64)

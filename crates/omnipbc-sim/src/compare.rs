@@ -15,6 +15,7 @@ use crate::report::Run;
 use crate::scenario::kinds::{passivity, Descriptor, Kind, Matched, KINDS};
 use crate::scenario::{ControllerSpec, Scenario};
 use crate::sim::Record;
+use crate::sim::Timing;
 use nalgebra::Vector3;
 use omnipbc_core::Model;
 use serde::Serialize;
@@ -64,14 +65,14 @@ pub fn default_spec(
     kind: &Descriptor,
     model: &Model<f64>,
     kp_ref: [f64; 3],
-    sample_time: f64,
+    timing: Timing,
 ) -> ControllerSpec {
     let m = Matched {
         model,
         kp_ref,
         rate: dominant_rate(model, &kp_ref),
     };
-    kind.matched_default(&m, sample_time)
+    kind.matched_default(&m, timing)
 }
 
 /// Where a compared kind's gains come from.
@@ -93,7 +94,7 @@ pub fn spec_for(
     match s.compare.get(kind.name) {
         Some(spec) => (*spec, GainSource::CompareTable),
         None => (
-            default_spec(kind, model, reference_kp(s), s.controller.sample_time),
+            default_spec(kind, model, reference_kp(s), s.controller.timing),
             GainSource::MatchedDefault,
         ),
     }

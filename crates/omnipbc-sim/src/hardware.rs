@@ -365,7 +365,7 @@ pub(crate) fn measurement(
     ctx: &Ctx<'_>,
     raw: &RawMeasurement,
     model: &PlantModel,
-    sample_time: f64,
+    timing: crate::sim::Timing,
 ) -> Result<MeasurementSpec, ScenarioError> {
     match raw.kind.as_deref().unwrap_or("ideal") {
         "ideal" => {
@@ -386,7 +386,7 @@ pub(crate) fn measurement(
                     "plant.model = \"wheels\" (odometry reads the wheel angles)",
                 ));
             }
-            if sample_time <= 0.0 {
+            if !timing.is_sampled() {
                 return Err(ctx.invalid(
                     "measurement.kind",
                     "\"odometry\" with a continuous controller (sample_time = 0)",

@@ -5,8 +5,8 @@ use crate::metrics::{self, ErrorMetrics, LyapunovSample, StabilityCheck};
 use crate::noise::NoisySensor;
 use crate::odometry::{Odometry, WheelsSensor};
 use crate::plant::NominalPlant;
-use crate::scenario::{Integrator, PlantModel, Scenario, CONTINUOUS_OUTPUT_INTERVAL};
-use crate::sim::{self, IntegratorConfig, Record, SimConfig, Stats, Timing};
+use crate::scenario::{Integrator, PlantModel, Scenario};
+use crate::sim::{self, IntegratorConfig, Record, SimConfig, Stats};
 use crate::stability::{self, PassivityCheck, PassivitySample};
 use crate::wheels::WheelsPlant;
 use crate::wheels_report::{self, ContactLog, EstimateDoc};
@@ -36,15 +36,7 @@ pub struct Run {
 pub fn sim_config(s: &Scenario) -> SimConfig {
     SimConfig {
         duration: s.duration,
-        timing: if s.controller.sample_time > 0.0 {
-            Timing::Sampled {
-                period: s.controller.sample_time,
-            }
-        } else {
-            Timing::Continuous {
-                output_interval: CONTINUOUS_OUTPUT_INTERVAL,
-            }
-        },
+        timing: s.controller.timing,
         integrator: match s.plant.integrator {
             Integrator::Rk4 { step } => IntegratorConfig::Rk4 { step },
             Integrator::Dopri5 {
@@ -114,7 +106,7 @@ pub fn run(s: &Scenario) -> Run {
                 MeasurementSpec::Odometry { encoder } => WheelsSensor::Odometry(Odometry::new(
                     &model,
                     encoder.as_ref(),
-                    s.controller.sample_time,
+                    s.controller.timing.row_interval(),
                 )),
             };
             let o = sim::simulate(
@@ -151,7 +143,7 @@ pub fn run(s: &Scenario) -> Run {
         };
         vec![nan; records.len()]
     };
-    let held = s.controller.sample_time > 0.0;
+    let held = s.controller.timing.is_sampled();
     let passivity = stability::passivity_samples(&plant_model, &records, held);
     Run {
         scenario: s.clone(),
@@ -243,7 +235,7 @@ impl Run {
             },
             passivity: stability::passivity_check(&self.passivity),
             controller: self.scenario.controller.law.name(),
-            sample_time_s: self.scenario.controller.sample_time,
+            sample_time_s: self.scenario.controller.timing.sample_time(),
             duration_s: self.scenario.duration,
             complete: self.failure.is_none(),
             failure: self.failure.as_ref().map(|f| FailureDoc {

@@ -909,7 +909,8 @@ fn validate(raw: RawScenario, ctx: &Ctx<'_>) -> Result<(Scenario, Vec<Warning>),
     let kind = kinds::parse_kind(ctx, "controller.kind", &c.kind)?;
     let controller =
         kinds::validate_controller(ctx, "controller", kind, &c.gains(), c.sample_time)?;
-    let sample_time = controller.sample_time;
+    let timing = controller.timing;
+    let sample_time = timing.sample_time();
     let mut compare = BTreeMap::new();
     for (name, g) in &raw.compare {
         let k = kinds::parse_kind(ctx, &format!("compare.{name}"), name)?;
@@ -937,7 +938,7 @@ fn validate(raw: RawScenario, ctx: &Ctx<'_>) -> Result<(Scenario, Vec<Warning>),
         )?,
         seed: raw.sensor.seed.unwrap_or(0),
     };
-    if sensor.is_noisy() && sample_time == 0.0 {
+    if sensor.is_noisy() && !timing.is_sampled() {
         return Err(ctx.invalid(
             "controller.sample_time",
             "0 (continuous time) with a noisy [sensor]",
@@ -1011,14 +1012,10 @@ fn validate(raw: RawScenario, ctx: &Ctx<'_>) -> Result<(Scenario, Vec<Warning>),
                 "no tolerance keys: they apply to integrator = \"dopri5\" (rk4 takes step)",
             )?;
             let step = ctx.positive("plant.step", p.step.unwrap_or(DEFAULT_STEP))?;
-            let grid = if sample_time > 0.0 {
-                sample_time
-            } else {
-                CONTINUOUS_OUTPUT_INTERVAL
-            };
+            let grid = timing.row_interval();
             let ratio = grid / step;
             if ratio < 1.0 - 1e-9 || (ratio - ratio.round()).abs() > 1e-6 * ratio.max(1.0) {
-                let what = if sample_time > 0.0 {
+                let what = if timing.is_sampled() {
                     format!("controller.sample_time = {sample_time} s")
                 } else {
                     format!("the continuous controller's output interval {CONTINUOUS_OUTPUT_INTERVAL} s")
@@ -1067,11 +1064,7 @@ fn validate(raw: RawScenario, ctx: &Ctx<'_>) -> Result<(Scenario, Vec<Warning>),
     let plant = PlantSpec { model, integrator };
 
     // Whole rows from 0 to duration.
-    let row = if sample_time > 0.0 {
-        sample_time
-    } else {
-        CONTINUOUS_OUTPUT_INTERVAL
-    };
+    let row = timing.row_interval();
     // A whole number of samples, at least one (a sample time of 1e6 times the duration
     // made 1e-6 samples, which a tolerance relative to the count let through). The
     // tolerance covers the round-off of `duration / row` (a few ulps) and nothing more.
@@ -1111,7 +1104,7 @@ fn validate(raw: RawScenario, ctx: &Ctx<'_>) -> Result<(Scenario, Vec<Warning>),
     }
 
     let driver = crate::hardware::driver(ctx, &raw.driver, voltage_limit)?;
-    let measurement = crate::hardware::measurement(ctx, &raw.measurement, &model, sample_time)?;
+    let measurement = crate::hardware::measurement(ctx, &raw.measurement, &model, timing)?;
     if sensor.is_noisy() && !matches!(measurement, crate::hardware::MeasurementSpec::Ideal) {
         return Err(ctx.invalid(
             "sensor",

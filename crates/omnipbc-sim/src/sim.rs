@@ -79,13 +79,48 @@ pub enum IntegratorConfig {
     Dopri5 { rtol: f64, atol: f64, max_step: f64 },
 }
 
-/// When the controller runs.
+/// When the controller runs: parsed once from the scenario's `controller.sample_time` (0 =
+/// continuous), so that nothing downstream tests a 0.0 sentinel.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Timing {
     /// Every `period` s, output held (zero-order hold).
-    Sampled { period: f64 },
+    Sampled {
+        /// s, > 0.
+        period: f64,
+    },
     /// Inside the integrator; rows every `output_interval` s.
-    Continuous { output_interval: f64 },
+    Continuous {
+        /// s, > 0.
+        output_interval: f64,
+    },
+}
+
+impl Timing {
+    /// The time between output rows (and between the updates of a stateful law), s.
+    pub fn row_interval(&self) -> f64 {
+        match *self {
+            Timing::Sampled { period } => period,
+            Timing::Continuous { output_interval } => output_interval,
+        }
+    }
+
+    /// The sample period, if the controller is sampled.
+    pub fn period(&self) -> Option<f64> {
+        match *self {
+            Timing::Sampled { period } => Some(period),
+            Timing::Continuous { .. } => None,
+        }
+    }
+
+    /// True for a sampled controller (zero-order hold).
+    pub fn is_sampled(&self) -> bool {
+        matches!(self, Timing::Sampled { .. })
+    }
+
+    /// The scenario's `sample_time` (s; 0 for a continuous controller), as outputs report it.
+    pub fn sample_time(&self) -> f64 {
+        self.period().unwrap_or(0.0)
+    }
 }
 
 /// The run's settings.
@@ -107,18 +142,11 @@ pub struct SimConfig {
 impl SimConfig {
     /// The number of intervals; rows are `0..=intervals()`.
     pub fn intervals(&self) -> usize {
-        let dt = match self.timing {
-            Timing::Sampled { period } => period,
-            Timing::Continuous { output_interval } => output_interval,
-        };
-        (self.duration / dt + 1e-9).floor() as usize
+        (self.duration / self.timing.row_interval() + 1e-9).floor() as usize
     }
     /// The time between rows.
     pub fn row_interval(&self) -> f64 {
-        match self.timing {
-            Timing::Sampled { period } => period,
-            Timing::Continuous { output_interval } => output_interval,
-        }
+        self.timing.row_interval()
     }
 }
 

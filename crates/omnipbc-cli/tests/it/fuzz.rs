@@ -434,11 +434,7 @@ fn binary_on_mutated_scenarios_exits_0_1_or_2_and_leaves_nothing_behind_on_error
         let parsed = Scenario::parse(&text, "s.toml");
         if let Ok((s, _)) = &parsed {
             // Only short runs here (the size limits themselves are tested in errors.rs).
-            let row = if s.controller.sample_time > 0.0 {
-                s.controller.sample_time
-            } else {
-                0.01
-            };
+            let row = s.controller.timing.row_interval();
             let steps = match s.plant.integrator {
                 Integrator::Rk4 { step } => s.duration / step,
                 Integrator::Dopri5 { max_step, .. } => {

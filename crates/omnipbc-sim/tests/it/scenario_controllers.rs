@@ -158,8 +158,12 @@ fn compare_and_sensor_errors_name_the_key() {
         panic!("{:?}", pd.law)
     };
     assert_eq!(
-        (g.kp, g.kd, pd.sample_time),
-        ([30.0; 3], [5.0, 5.0, 1.0], 0.01)
+        (g.kp, g.kd, pd.timing),
+        (
+            [30.0; 3],
+            [5.0, 5.0, 1.0],
+            omnipbc_sim::sim::Timing::Sampled { period: 0.01 }
+        )
     );
 }
 

@@ -13,10 +13,12 @@
 //! `every_kind_is_documented_and_compared` fails until it is there), and its tests.
 
 use super::{
-    describe, fixed, fixed_opt, Ctx, PlantModel, ScenarioError, Warning, DEFAULT_SAMPLE_TIME,
+    describe, fixed, fixed_opt, Ctx, PlantModel, ScenarioError, Warning,
+    CONTINUOUS_OUTPUT_INTERVAL, DEFAULT_SAMPLE_TIME,
 };
 use crate::analysis::LinearEquivalent;
 use crate::controllers::AnyController;
+use crate::sim::Timing;
 use omnipbc_core::{Model, RobotParams};
 use serde::{Deserialize, Serialize};
 
@@ -338,10 +340,10 @@ impl Descriptor {
     }
 
     /// The matched default gains of this kind (docs/comparison.md section 4).
-    pub fn matched_default(&self, m: &Matched<'_>, sample_time: f64) -> ControllerSpec {
+    pub fn matched_default(&self, m: &Matched<'_>, timing: Timing) -> ControllerSpec {
         ControllerSpec {
             law: (self.matched_default)(m),
-            sample_time,
+            timing,
         }
     }
 }
@@ -349,15 +351,18 @@ impl Descriptor {
 /// The controller section: the law with its gains, and when it runs.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ControllerSpec {
+    /// The law and its gains.
     pub law: Law,
-    /// s; 0 = continuous-time.
-    pub sample_time: f64,
+    /// When it runs (`sample_time`, parsed once).
+    pub timing: Timing,
 }
 
 impl ControllerSpec {
-    /// The controller a run uses, with the controller's model `model`.
+    /// The controller a run uses, with the controller's model `model`. A stateful law
+    /// (kinematic, adaptive) integrates its state once per row interval, which validation
+    /// makes the sample period.
     pub fn build(&self, model: Model<f64>) -> AnyController {
-        self.law.spec().build(model, self.sample_time)
+        self.law.spec().build(model, self.timing.row_interval())
     }
 }
 
@@ -487,7 +492,16 @@ pub(crate) fn validate_controller(
         ));
     }
     let law = (kind.parse)(ctx, &table, kp, g)?;
-    Ok(ControllerSpec { law, sample_time })
+    let timing = if sample_time > 0.0 {
+        Timing::Sampled {
+            period: sample_time,
+        }
+    } else {
+        Timing::Continuous {
+            output_interval: CONTINUOUS_OUTPUT_INTERVAL,
+        }
+    };
+    Ok(ControllerSpec { law, timing })
 }
 
 /// Parses a kind name at key `key`.

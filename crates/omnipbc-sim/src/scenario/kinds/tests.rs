@@ -111,7 +111,12 @@ fn every_kind_is_documented_and_compared() {
             );
         }
         // The matched default: its own kind, only its keys, and a valid [compare.<kind>] table.
-        let spec = compare::default_spec(d, &model, compare::PAPER_KP, 0.01);
+        let spec = compare::default_spec(
+            d,
+            &model,
+            compare::PAPER_KP,
+            crate::sim::Timing::Sampled { period: 0.01 },
+        );
         assert_eq!(spec.law.name(), d.name);
         assert_eq!(spec.law.descriptor().name, d.name);
         let values = spec.law.spec().values(&model);
