@@ -106,4 +106,7 @@ impl<T: Real> Controller<T> for AdaptiveBias<T> {
         out.u -= delta_hat;
         out
     }
+    fn state(&self) -> Option<Vector3<T>> {
+        Some(self.estimate())
+    }
 }

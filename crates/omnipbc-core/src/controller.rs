@@ -71,11 +71,21 @@ impl<T: Real> ControlOutput<T> {
 pub trait Controller<T: Real> {
     /// The command for this sample.
     fn update(&mut self, meas: &Measurement<T>, reference: &RefSample<T>) -> ControlOutput<T>;
+
+    /// The law's own state after the last update, per wheel, V, for laws that have one (the
+    /// kinematic law's integral term, the adaptive law's bias estimate), so that a run can
+    /// record it; `None` for the memoryless laws.
+    fn state(&self) -> Option<Vector3<T>> {
+        None
+    }
 }
 
 impl<T: Real, C: Controller<T> + ?Sized> Controller<T> for &mut C {
     fn update(&mut self, meas: &Measurement<T>, reference: &RefSample<T>) -> ControlOutput<T> {
         (**self).update(meas, reference)
+    }
+    fn state(&self) -> Option<Vector3<T>> {
+        (**self).state()
     }
 }
 

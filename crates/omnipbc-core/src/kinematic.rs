@@ -96,4 +96,7 @@ impl<T: Real> Controller<T> for Kinematic<T> {
         let u_damping = -(w * self.kv);
         ControlOutput::from_parts(Vector3::zeros(), u_ff_vel, u_shaping, u_damping)
     }
+    fn state(&self) -> Option<Vector3<T>> {
+        Some(self.integral)
+    }
 }

@@ -31,4 +31,14 @@ impl Controller<f64> for AnyController {
             AnyController::Adaptive(c) => c.update(meas, r),
         }
     }
+    fn state(&self) -> Option<omnipbc_core::Vector3<f64>> {
+        match self {
+            AnyController::EnergyShaping(c) => c.state(),
+            AnyController::ComputedTorque(c) => c.state(),
+            AnyController::PRegulator(c) => c.state(),
+            AnyController::Kinematic(c) => c.state(),
+            AnyController::ContactAware(c) => c.state(),
+            AnyController::Adaptive(c) => c.state(),
+        }
+    }
 }

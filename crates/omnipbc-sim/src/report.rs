@@ -199,6 +199,11 @@ pub struct FailureDoc {
     pub cause: String,
 }
 
+/// The columns of the controller's own state per wheel, V ([`omnipbc_core::Controller::state`]):
+/// the kinematic law's integral term, the adaptive law's bias estimate; NaN for the laws
+/// without state.
+pub const STATE_COLUMNS: [&str; 3] = ["ctrl_state1", "ctrl_state2", "ctrl_state3"];
+
 impl Run {
     /// The metrics of this run.
     pub fn metrics(&self) -> MetricsDoc {
@@ -296,6 +301,8 @@ impl Run {
                 header.push(format!("u{i}_{part}"));
             }
         }
+        // The law's own state per wheel (V): the kinematic integral, the adaptive estimate.
+        header.extend(STATE_COLUMNS.iter().map(|s| s.to_string()));
         out.write_record(&header)?;
         let mut row: Vec<String> = Vec::with_capacity(header.len());
         for (k, (r, l)) in self.records.iter().zip(&self.lyapunov).enumerate() {
@@ -339,6 +346,10 @@ impl Run {
             for part in [c.u, c.u_ff_acc, c.u_ff_vel, c.u_shaping, c.u_damping] {
                 row.extend(part.iter().map(|v| v.to_string()));
             }
+            let state = r
+                .controller_state
+                .unwrap_or(nalgebra::Vector3::repeat(f64::NAN));
+            row.extend(state.iter().map(|v| v.to_string()));
             out.write_record(&row)?;
         }
         out.flush()?;

@@ -174,6 +174,9 @@ pub struct Record {
     pub command: ControlOutput<f64>,
     /// What reached the motors.
     pub u: Vector3<f64>,
+    /// The controller's own state after this sample's update ([`Controller::state`]), if
+    /// it has one.
+    pub controller_state: Option<Vector3<f64>>,
 }
 
 /// A mode change located inside the run.
@@ -435,6 +438,7 @@ where
             measurement: meas,
             command,
             u,
+            controller_state: controller.state(),
         });
         if let Some(cause) = divergence(&q, &q_dot, &u, &r, cfg) {
             failure = Some(Failure { t, cause });

@@ -18,8 +18,8 @@ use std::path::{Path, PathBuf};
 /// controllers' recorded state, issue 9). The comparison drops them from the new file, then
 /// wants the golden bytes. Add a column here only together with its row in the column table of
 /// docs/scenario.md (the test checks that the name appears there); a column that a golden
-/// header already has cannot be listed, since dropping it would hide a change. Empty today.
-const NEW_COLUMNS: &[&str] = &[];
+/// header already has cannot be listed, since dropping it would hide a change.
+const NEW_COLUMNS: &[&str] = &["ctrl_state1", "ctrl_state2", "ctrl_state3"];
 
 fn golden_dir() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/golden")

@@ -8,4 +8,5 @@ mod controllers;
 mod odometry;
 mod plant_true;
 mod scenario_controllers;
+mod state_columns;
 mod wheels;
