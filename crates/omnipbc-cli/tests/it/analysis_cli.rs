@@ -1,4 +1,4 @@
-//! CLI tests of issue 5: the design sheet, the damping analysis, and sweeps (killed and
+//! CLI tests of the design sheet, the damping analysis, and sweeps (killed and
 //! resumed, sharded and merged).
 
 use std::path::{Path, PathBuf};

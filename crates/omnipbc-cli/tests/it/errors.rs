@@ -421,7 +421,7 @@ fn text_cases() -> Vec<Case> {
             "found duplicate key `mass`",
             "expected valid TOML",
         ),
-        // Issue "never lose a user's files", defect 5: a sample time 1e6 times the duration
+        // Found: a sample time 1e6 times the duration
         // gave one row and null metrics.
         case(
             "sample-time-beyond-duration",
@@ -430,7 +430,7 @@ fn text_cases() -> Vec<Case> {
             "(1e-6 samples of 30000000 s)",
             "a whole multiple (at least 1) of the sample time",
         ),
-        // Defect 6: a heading of 1e300 ran "complete" with a zero heading error.
+        // Found: a heading of 1e300 ran "complete" with a zero heading error.
         case(
             "heading-beyond-bound",
             e("pose = ", "pose = [0.8, 0.0, 1e300]"),
@@ -445,7 +445,7 @@ fn text_cases() -> Vec<Case> {
             "q_d = [",
             "a heading within 1e6 rad",
         ),
-        // Defect 6: a gain of 1.7e308 gave null metrics.
+        // Found: a gain of 1.7e308 gave null metrics.
         case(
             "gain-beyond-bound",
             e("kp = ", "kp = [1.7e308, 20.0, 20.0]"),
@@ -453,7 +453,7 @@ fn text_cases() -> Vec<Case> {
             "found 1.7e308",
             "a gain of at most 1e12",
         ),
-        // Defect 8: a kind with control characters was echoed raw, forging a line.
+        // Found: a kind with control characters was echoed raw, forging a line.
         case(
             "control-characters",
             e(
@@ -464,7 +464,7 @@ fn text_cases() -> Vec<Case> {
             "found \"circ\\u{1b}[2J\\nerror: forged line\"",
             "expected one of \"circle\"",
         ),
-        // Defect 11: serde's words ("found map, expected u32").
+        // Found: serde's words ("found map, expected u32").
         case(
             "table-for-a-number",
             e("mass = ", "mass = { kg = 33.0 }"),

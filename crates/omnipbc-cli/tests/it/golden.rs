@@ -1,6 +1,6 @@
 //! Golden outputs: every scenario in scenarios/ gives, byte for byte, the `timeseries.csv` and
-//! `metrics.json` that `omnipbc run FILE --out DIR --no-plots` wrote before the restructure of
-//! issue 9 (commit 4b877bf, the files in tests/golden/ were made by that commit's binary).
+//! `metrics.json` that `omnipbc run FILE --out DIR --no-plots` wrote before the restructure
+//! (commit 4b877bf, the files in tests/golden/ were made by that commit's binary).
 //!
 //! `tests/golden/<scenario>/metrics.json` is that file. Each `timeseries.csv` is about 2 MB, so
 //! `tests/golden/<scenario>/timeseries.csv.sha256` keeps its SHA-256, its row count, its header
@@ -15,7 +15,7 @@ use sha2::{Digest, Sha256};
 use std::path::{Path, PathBuf};
 
 /// Columns that `timeseries.csv` may have beyond the golden files' (for example the
-/// controllers' recorded state, issue 9). The comparison drops them from the new file, then
+/// controllers' recorded state). The comparison drops them from the new file, then
 /// wants the golden bytes. Add a column here only together with its row in the column table of
 /// docs/scenario.md (the test checks that the name appears there); a column that a golden
 /// header already has cannot be listed, since dropping it would hide a change.

@@ -1,5 +1,5 @@
 //! Counts and magnitudes are bounded before anything is allocated (docs/errors.md, "Limits"):
-//! the issue "never lose a user's files", defect 4, found `sweep --runs 100000000000`
+//! found `sweep --runs 100000000000`
 //! aborting on a 2.4 TB allocation (exit 134), `analyze damping --points 100000000000`
 //! aborting after creating DIR, and a grid whose size overflows wrapping to 5 runs.
 
@@ -100,7 +100,7 @@ fn counts_beyond_the_limits_are_refused_before_allocating() {
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
 }
 
-/// Defect 11: numbers in messages printed in fixed notation with hundreds of digits
+/// Found: numbers in messages printed in fixed notation with hundreds of digits
 /// ("spectral radius 18773971801532953823...0000", "kp[0] = 0.000000000001").
 #[test]
 fn numbers_in_messages_are_compact() {

@@ -1,6 +1,6 @@
 //! The output-directory policy (docs/errors.md, "Output directories"): no flag makes omnipbc
-//! delete a file it did not write. Each test names the defect it was written for: the
-//! defects were reproduced on the code before the policy (a `--force` with `--out .`
+//! delete a file it did not write. Each test names the failure it was written for: the
+//! failures were reproduced on the code before the policy (a `--force` with `--out .`
 //! emptied the working directory).
 
 use crate::common;
@@ -85,7 +85,7 @@ fn spawn(cwd: &Path, args: &[&str]) -> std::process::Child {
         .expect("spawn omnipbc")
 }
 
-/// Defect 1: `--force` with `--out .` or `..` emptied that directory; `compare` too.
+/// Found: `--force` with `--out .` or `..` emptied that directory; `compare` too.
 #[test]
 fn force_with_dot_or_dot_dot_is_refused_and_deletes_nothing() {
     let tmp = tempfile::tempdir().expect("tempdir");
@@ -122,7 +122,7 @@ fn force_with_dot_or_dot_dot_is_refused_and_deletes_nothing() {
     assert_eq!(message(&o), documented("out-dot"));
 }
 
-/// Defect 1, the `/` case: a temporary tree stands for `/` (never the real one). Its root
+/// Found, the `/` case: a temporary tree stands for `/` (never the real one). Its root
 /// is an ancestor of the working directory and of the home directory.
 #[test]
 fn force_on_a_root_an_ancestor_or_home_is_refused() {
@@ -166,7 +166,7 @@ fn force_on_a_root_an_ancestor_or_home_is_refused() {
     }
 }
 
-/// Defect 3: `--force` deleted whatever DIR held; `--out` the scenario's own directory with
+/// Found: `--force` deleted whatever DIR held; `--out` the scenario's own directory with
 /// `--force` deleted the scenario.
 #[test]
 fn force_replaces_only_a_directory_omnipbc_wrote() {
@@ -257,7 +257,7 @@ fn force_replaces_only_a_directory_omnipbc_wrote() {
     );
 }
 
-/// Defect 3 (partial): a failed run replaced an existing `DIR.partial/` without `--force`.
+/// Found: a failed run replaced an existing `DIR.partial/` without `--force`.
 #[test]
 fn a_failed_run_keeps_an_earlier_partial_output_without_force() {
     let tmp = tempfile::tempdir().expect("tempdir");
@@ -302,7 +302,7 @@ fn a_failed_run_keeps_an_earlier_partial_output_without_force() {
     assert!(tmp.path().join("out.partial/PARTIAL.txt").is_file());
 }
 
-/// Defect 2: the emptiness check came before the run and the replacement after it, so a
+/// Found: the emptiness check came before the run and the replacement after it, so a
 /// file written into DIR during the run was deleted.
 #[test]
 fn a_file_written_into_dir_during_the_run_is_kept() {
@@ -335,7 +335,7 @@ fn a_file_written_into_dir_during_the_run_is_kept() {
     );
 }
 
-/// Defect 2 (concurrency): two runs into one DIR both exited 0 and the later replaced the
+/// Found: two runs into one DIR both exited 0 and the later replaced the
 /// earlier. The second is now refused while the first holds the lock.
 #[test]
 fn a_second_command_on_the_same_dir_is_refused_while_the_first_runs() {
@@ -372,7 +372,7 @@ fn a_second_command_on_the_same_dir_is_refused_while_the_first_runs() {
     assert_eq!(m["complete"], serde_json::Value::Bool(true));
 }
 
-/// Defect 9: a killed run left `DIR.tmp-PID` that later runs never cleaned. A killed run's
+/// Found: a killed run left `DIR.tmp-PID` that later runs never cleaned. A killed run's
 /// staging directory (named `DIR.omnipbc-tmp-PID`, with the marker) and its lock file no
 /// longer stand in the way and are removed by the next run on the same DIR.
 #[test]
@@ -404,7 +404,7 @@ fn leftovers_of_a_killed_run_are_cleaned_by_the_next_run() {
     );
 }
 
-/// Defect 11: a dangling symbolic link as `--out` simulated first and failed at the end.
+/// Found: a dangling symbolic link as `--out` simulated first and failed at the end.
 #[cfg(unix)]
 #[test]
 fn a_symbolic_link_as_out_is_refused_before_the_run() {
@@ -427,7 +427,7 @@ fn a_symbolic_link_as_out_is_refused_before_the_run() {
         .is_symlink());
 }
 
-/// Defect 10: resuming a sweep with the scenario spelled differently (relative or absolute)
+/// Found: resuming a sweep with the scenario spelled differently (relative or absolute)
 /// was refused as "a different sweep"; `sweep-merge` wrote into a non-empty DIR.
 #[test]
 fn a_sweep_resumes_whatever_the_spelling_of_its_file_and_merge_follows_the_policy() {

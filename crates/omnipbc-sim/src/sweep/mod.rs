@@ -419,7 +419,7 @@ mod tests {
         fs::read_to_string(results_path(dir)).expect("results.csv")
     }
 
-    /// Issue "never lose a user's files", defect 9: a sweep whose results could not be
+    /// A sweep whose results could not be
     /// written left `results.tmp` behind. A target that cannot be replaced (a non-empty
     /// directory in its place) stands for the failing write.
     #[test]

@@ -206,7 +206,7 @@ fn contact_aware_energy_check() {
     );
 }
 
-/// Issue 4 on the real per-wheel plant (`scenarios/paper-circle.toml`: switched MY wheel-II
+/// The comparison on the real per-wheel plant (`scenarios/paper-circle.toml`: switched MY wheel-II
 /// contact from the wheel angles, 10 ms sampling): the contact-aware law, fed the radii the
 /// absolute encoders read, cuts the maximum errors in [10, 30] s well below passivity's.
 #[test]

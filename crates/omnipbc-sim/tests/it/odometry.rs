@@ -1,4 +1,4 @@
-//! Odometry, encoders, the driver and their scenario keys (issue 3).
+//! Odometry, encoders, the driver and their scenario keys.
 
 use omnipbc_sim::hardware::Driver;
 use omnipbc_sim::report::{self, Run};

@@ -1,4 +1,4 @@
-//! The per-wheel plant (issue 3): reduction to eq. (5), energy balance, contact switching.
+//! The per-wheel plant: reduction to eq. (5), energy balance, contact switching.
 
 use nalgebra::Vector3;
 use omnipbc_core::{

@@ -1,5 +1,5 @@
 //! The registry against the docs and `compare`, and each kind's closed-loop equivalent against
-//! closed forms and the simulator (issue 9).
+//! closed forms and the simulator.
 #![allow(clippy::unwrap_used)] // in tests a failed unwrap is a failed test
 
 use super::*;
@@ -211,7 +211,7 @@ fn radius(tr: f64, det: f64) -> f64 {
     }
 }
 
-/// Issue 9's computed-torque scenario (`kp = 3600`, `kd = 120`, 10 ms): the checks and
+/// The computed-torque scenario (`kp = 3600`, `kd = 120`, 10 ms): the checks and
 /// `omnipbc model` use the law actually used. Continuous poles: `s^2 + 120 s + 3600 =
 /// (s + 60)^2`, a double pole at -60 on every axis. Sampled: the spectral radius of the map
 /// of [`computed_torque_map`] (0.5981 on x, y), not eq. (11)'s 3.9121; so no warning. The

@@ -1,4 +1,4 @@
-//! Issue 3: the wheels scenarios through the binary, and the files they write.
+//! The per-wheel scenarios through the binary, and the files they write.
 
 use std::path::Path;
 use std::process::Command;

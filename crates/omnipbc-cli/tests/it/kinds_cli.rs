@@ -1,4 +1,4 @@
-//! Issue 9: the checks and `omnipbc model` use the closed loop of the controller kind actually
+//! The checks and `omnipbc model` use the closed loop of the controller kind actually
 //! used, not its `kp`/`kd` read as eq. (11)'s gains.
 
 use crate::common;
@@ -128,7 +128,7 @@ fn issue9_divergence_warning_follows_the_law_actually_used() {
 /// A kind without a linear equivalent: `omnipbc model` says so, gives no poles, and notes
 /// the skipped check; `analyze damping` refuses a kind whose `kp` is not eq. (11)'s.
 #[test]
-fn issue9_kinds_without_an_equivalent_are_skipped_with_a_note() {
+fn kinds_without_an_equivalent_are_skipped_with_a_note() {
     let tmp = tempfile::tempdir().expect("tempdir");
     let adaptive = with_controller(
         "[controller]\nkind = \"adaptive\"\nkp = [20.0, 20.0, 20.0]\ngamma = [200.0, 200.0, 200.0]\nlambda = 0.5",
