@@ -130,8 +130,10 @@ pub enum IntegrationError {
     NonFinite { t: f64 },
     #[error(
         "the plant's discrete mode changed {events} times within one sample interval, up to t = {t} s \
-         (chattering between friction, backlash or contact modes that the step cannot resolve; \
-         try a smaller plant.step or milder friction/backlash parameters)"
+         (chattering: the mode switches back and forth at the event tolerance of 1e-12 s, a \
+         sliding motion between friction, backlash or contact modes that the plant model does \
+         not resolve; a smaller plant.step does not help. This is a modelling gap: please \
+         report the scenario; other friction, backlash or contact parameters may avoid it)"
     )]
     Chattering { t: f64, events: usize },
 }

@@ -21,6 +21,14 @@
 //! then the wheel force is `f_i = (n k_t / r) i_i - (n^2 b_0 / r^2) v_i - beta0 v_i'` and
 //! `L_a i_i' = u_i - R_a i_i - k_b n v_i / r`. Without it they stay 0.
 //!
+//! Switched contact: a wheel whose angle reaches a transition where the rolling on either
+//! radius would turn it back (`t_i + L_above theta' < 0 < t_i + L_below theta'`, `t_i` the
+//! translation along its drive direction: Filippov's sliding condition) is held there
+//! (`WheelsMode::pinned`) until the condition fails. Held, it does not turn: its rim speed is
+//! 0 in every term, its rotor adds no inertia, and its force acts at
+//! `L_eff = -t_i / theta'`, the point of its axis that does not move along the drive
+//! direction (so it does no work).
+//!
 //! Gear backlash (optional) separates the motor side from the wheel: `v_m` is the motor's
 //! speed referred to the rim, `delta` the gap (motor minus wheel, m at the rim). All of the
 //! rotor inertia `beta0` is on the motor side. The gear transmits the dead-band spring-damper
@@ -117,6 +125,11 @@ pub struct WheelsMode {
     pub friction: [WheelFriction; 3],
     /// Backlash: `+1` / `-1` engaged on that side, `0` inside the gap (always 0 without it).
     pub gap: [i8; 3],
+    /// Switched contact: the wheel is held at a contact transition (both contacts on the
+    /// ground, the wheel not turning) because the rolling on either side would turn it back
+    /// towards the transition; see [`WheelsPlant::pinned_radius`]. `contact` keeps the side
+    /// its angle is on.
+    pub pinned: [bool; 3],
 }
 
 impl From<ContactMode> for WheelsMode {
@@ -125,6 +138,7 @@ impl From<ContactMode> for WheelsMode {
             contact,
             friction: [WheelFriction::Free; 3],
             gap: [0; 3],
+            pinned: [false; 3],
         }
     }
 }
@@ -316,6 +330,107 @@ impl WheelsPlant {
         }
     }
 
+    /// The translational part `t_i = A_0i V_x + A_1i V_y` of wheel `i`'s rim speed (the same
+    /// for every contact radius: `v_i = t_i + L_i theta'`).
+    fn translational_rim_speed(&self, vb: &Vector3<f64>, i: usize) -> f64 {
+        let a = &self.a[0];
+        a[(0, i)] * vb.x + a[(1, i)] * vb.y
+    }
+
+    /// The radii on either side of the contact transition that wheel `i`'s angle is at (to
+    /// the residual of a located event), `(above, below)` in the direction of increasing
+    /// `phi_i`; `contact` gives the side the angle is on. `None` without switched contact.
+    fn transition_radii(
+        &self,
+        x: &WheelsState,
+        i: usize,
+        contact: ContactMode,
+    ) -> Option<(f64, f64)> {
+        let Contact::Switched {
+            inner,
+            outer,
+            switch_angle,
+            phase,
+        } = self.contact
+        else {
+            return None;
+        };
+        let s = (x[6 + i] + phase[i]) / switch_angle;
+        let (here, there) = if contact.outer(i) {
+            (outer, inner)
+        } else {
+            (inner, outer)
+        };
+        // Just above the transition floor(s) = round(s); just below, floor(s) = round(s) - 1.
+        Some(if s.floor() == s.round() {
+            (here, there)
+        } else {
+            (there, here)
+        })
+    }
+
+    /// Filippov's sliding condition on the switching surface of wheel `i`: rolling on the
+    /// radius above the transition would turn the wheel back down (`v_above < 0`) and rolling
+    /// on the one below would turn it back up (`v_below > 0`), so that the wheel can leave the
+    /// transition on neither side.
+    fn held_at_transition(&self, x: &WheelsState, i: usize, contact: ContactMode) -> bool {
+        let Some((above, below)) = self.transition_radii(x, i, contact) else {
+            return false;
+        };
+        let vb = Self::body_velocity(x);
+        let t = self.translational_rim_speed(&vb, i);
+        t + above * vb.z < 0.0 && 0.0 < t + below * vb.z
+    }
+
+    /// `L_eff` of a wheel held at a contact transition: the point of its axis between the two
+    /// contacts whose velocity along the drive direction is zero, `t_i + L_eff theta' = 0`
+    /// (the equivalent contact radius of the sliding mode: the wheel does not turn, and the
+    /// ground takes the wheel's force there). Clamped to the two radii.
+    pub fn pinned_radius(&self, x: &WheelsState, i: usize) -> f64 {
+        let (inner, outer) = match self.contact {
+            Contact::Switched { inner, outer, .. } => (inner, outer),
+            Contact::Average => return self.model.l0(),
+        };
+        let (lo, hi) = (inner.min(outer), inner.max(outer));
+        let vb = Self::body_velocity(x);
+        if vb.z == 0.0 {
+            return 0.5 * (lo + hi);
+        }
+        (-self.translational_rim_speed(&vb, i) / vb.z).clamp(lo, hi)
+    }
+
+    /// `A` in `mode` at `x`: the contact mode's, with the column of a pinned wheel at its
+    /// [`Self::pinned_radius`].
+    fn mode_wheel_matrix(&self, x: &WheelsState, mode: WheelsMode) -> Matrix3<f64> {
+        let mut a = self.a[mode.contact.0 as usize & 7];
+        for i in 0..3 {
+            if mode.pinned[i] {
+                a[(2, i)] = self.pinned_radius(x, i);
+            }
+        }
+        a
+    }
+
+    /// The rim speeds in `mode`: `A^T V`, exactly 0 for a pinned wheel.
+    fn mode_rim_speeds(&self, x: &WheelsState, mode: WheelsMode) -> Vector3<f64> {
+        let mut v = self.rim_speeds(x, mode.contact);
+        for i in 0..3 {
+            if mode.pinned[i] {
+                v[i] = 0.0;
+            }
+        }
+        v
+    }
+
+    /// The speeds the motors turn at in `mode` (rim-referred): `v_m` with backlash, else the
+    /// rim speeds (0 for a pinned wheel).
+    fn mode_driven_speeds(&self, x: &WheelsState, mode: WheelsMode) -> Vector3<f64> {
+        match self.options.backlash {
+            Some(_) => Self::motor_speeds(x),
+            None => self.mode_rim_speeds(x, mode),
+        }
+    }
+
     /// The body-frame acceleration `V'` in `mode` and the rim forces `lambda` that static
     /// friction exerts on the stuck wheels to keep `v_i' = 0` (zero for the others):
     /// `M V' = rhs + A_S lambda`, `A_S^T V' = 0`, so
@@ -331,11 +446,21 @@ impl WheelsPlant {
             return self.backlash_acceleration(t, x, mode, u, &b);
         }
         let k = mode.contact.0 as usize & 7;
-        let a = &self.a[k];
+        let pinned = mode.pinned.iter().any(|p| *p);
+        let a = &if pinned {
+            self.mode_wheel_matrix(x, mode)
+        } else {
+            self.a[k]
+        };
         let (s, c) = x[2].sin_cos();
         let w = x[5];
         let vb = Vector3::new(c * x[3] + s * x[4], -s * x[3] + c * x[4], w);
-        let v = a.transpose() * vb; // rim speeds
+        let mut v = a.transpose() * vb; // rim speeds
+        for i in 0..3 {
+            if mode.pinned[i] {
+                v[i] = 0.0;
+            }
+        }
         let p = self.model.params();
         // Wheel forces without the inertial term beta0 v' (that one is in the mass matrix).
         let mut f = match self.options.armature_inductance {
@@ -346,6 +471,9 @@ impl WheelsPlant {
         if let Some(fr) = self.options.friction {
             for i in 0..3 {
                 match mode.friction[i] {
+                    // A pinned wheel is at rest, held by the contact geometry: its stiction
+                    // carries no load.
+                    _ if mode.pinned[i] => {}
                     WheelFriction::Slip(sg) => f[i] -= fr.coulomb * f64::from(sg),
                     WheelFriction::Stuck => stuck[i] = true,
                     WheelFriction::Free => {}
@@ -354,7 +482,24 @@ impl WheelsPlant {
         }
         let coriolis = Vector3::new(-p.mass * w * vb.y, p.mass * w * vb.x, 0.0);
         let rhs = a * f - coriolis + self.disturbance_body(t, x[2]);
-        let m_inv = &self.mass_inv[k];
+        // A pinned wheel's rotor does not turn, so it adds no inertia to the body:
+        // diag(m, m, I_v) + beta0 sum over the turning wheels of a_j a_j^T.
+        let pinned_inv;
+        let m_inv = if pinned {
+            let mut mass = Matrix3::from_diagonal(&Vector3::new(p.mass, p.mass, p.inertia));
+            for j in 0..3 {
+                if !mode.pinned[j] {
+                    let aj = a.column(j);
+                    mass += aj * aj.transpose() * self.model.beta0();
+                }
+            }
+            // Symmetric positive definite (diag(m, m, I_v) > 0 plus semidefinite terms), so
+            // the fallback (the contact mode's matrix) is never taken.
+            pinned_inv = mass.try_inverse().unwrap_or(self.mass_inv[k]);
+            &pinned_inv
+        } else {
+            &self.mass_inv[k]
+        };
         let free = m_inv * rhs;
         if !stuck.iter().any(|s| *s) {
             return Accel {
@@ -401,12 +546,16 @@ impl WheelsPlant {
         u: &Vector3<f64>,
         b: &Backlash,
     ) -> Accel {
-        let k = mode.contact.0 as usize & 7;
-        let a = &self.a[k];
+        let a = &self.mode_wheel_matrix(x, mode);
         let (s, c) = x[2].sin_cos();
         let w = x[5];
         let vb = Vector3::new(c * x[3] + s * x[4], -s * x[3] + c * x[4], w);
-        let v = a.transpose() * vb;
+        let mut v = a.transpose() * vb;
+        for i in 0..3 {
+            if mode.pinned[i] {
+                v[i] = 0.0;
+            }
+        }
         let vm = Self::motor_speeds(x);
         let p = self.model.params();
         let half = 0.5 * b.width;
@@ -524,9 +673,23 @@ impl Plant for WheelsPlant {
     ) -> WheelsMode {
         let contact = self.contact_mode(x);
         let gap = self.gap_mode(x);
+        // Contact transitions: a wheel whose angle crossed a transition is held there when the
+        // rolling on both sides turns it back (Filippov's sliding condition); a held wheel is
+        // released, on the side its angle is on, as soon as the condition fails (the rolling
+        // on one side turns it away). Its angle does not change while held, so `contact`
+        // stays what it was.
+        let mut pinned = current.pinned;
+        for (i, p) in pinned.iter_mut().enumerate() {
+            *p = if *p || contact.outer(i) != current.contact.outer(i) {
+                self.held_at_transition(x, i, contact)
+            } else {
+                false
+            };
+        }
         let Some(fr) = self.options.friction else {
             return WheelsMode {
                 gap,
+                pinned,
                 ..WheelsMode::from(contact)
             };
         };
@@ -534,10 +697,16 @@ impl Plant for WheelsPlant {
             contact,
             friction: current.friction,
             gap,
+            pinned,
         };
-        let v = self.driven_speeds(x, contact);
+        let v = self.mode_driven_speeds(x, mode);
         for i in 0..3 {
             match mode.friction[i] {
+                // Without backlash a pinned wheel's motor is at rest: it leaves the transition
+                // from rest, stuck until its holding force exceeds breakaway.
+                _ if pinned[i] && self.options.backlash.is_none() => {
+                    mode.friction[i] = WheelFriction::Stuck
+                }
                 WheelFriction::Slip(s) if f64::from(s) * v[i] < 0.0 => {
                     mode.friction[i] = WheelFriction::Stuck
                 }
@@ -581,8 +750,8 @@ impl Plant for WheelsPlant {
         let w = x[5];
         let p = self.model.params();
         let mut dx = WheelsState::zeros();
-        let v = self.rim_speeds(x, mode.contact);
-        let driven = self.driven_speeds(x, mode.contact);
+        let v = self.mode_rim_speeds(x, mode);
+        let driven = self.mode_driven_speeds(x, mode);
         if let Some(la) = self.options.armature_inductance {
             let ra = p.motor.armature_resistance;
             for i in 0..3 {

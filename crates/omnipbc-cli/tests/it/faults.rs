@@ -259,38 +259,31 @@ fn partial_output_survives_a_plotting_failure() {
 }
 
 /// Found by the extended fuzz run after the merge: the paper's experiment (stiction,
-/// backlash, dead zone) with the heading ramp starting at t = 1e-6 s makes the stick-slip and
-/// backlash modes chatter at the event tolerance, so the run advanced about 1e-12 s per event
-/// and never finished. The loop now stops a run whose mode changes more than
-/// `MAX_EVENTS_PER_INTERVAL` times in one sample interval: exit 1, partial output, the cause.
+/// backlash, dead zone) with the heading ramp starting at t = 1e-6 s chattered at the event
+/// tolerance (the guard then stopped it: exit 1). The cause was a wheel whose rolling turns
+/// it back to its contact transition from either side, which the plant now holds there
+/// (issue 10, defect 7; crates/omnipbc-sim/tests/chatter.rs). The run completes, at the
+/// default step and at a hundred times smaller one. The guard itself is tested on a plant
+/// that does chatter (`chattering_guard_stops_a_zeno_plant_and_says_the_step_does_not_help`).
 #[test]
-fn chattering_modes_stop_the_run_instead_of_hanging() {
+fn experiment_that_chattered_completes_at_any_step() {
     let text = std::fs::read_to_string(common::scenarios_dir().join("paper-experiment.toml"))
         .expect("experiment scenario");
     let text = edit(&text, "duration = ", "duration = 0.5");
     let text = edit(&text, "start = ", "start = 1e-6");
     let text = edit(&text, "windows = ", "windows = [[0.0, 0.2], [0.2, 0.5]]");
-    let tmp = tempfile::tempdir().expect("tempdir");
-    let o = run_text(tmp.path(), &text, &[]);
-    let err = stderr(&o);
-    assert!(err.contains("the plant's discrete mode changed"), "{err}");
-    assert!(err.contains("chattering"), "{err}");
-    // The fault is found inside a sample interval: the last row is the sample before it.
-    assert_eq!(o.status.code(), Some(1), "{err}");
-    assert_eq!(listing(tmp.path()), ["out.partial", "s.toml"], "{err}");
-    let part = tmp.path().join("out.partial");
-    let m: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(part.join("metrics.json")).expect("json"))
-            .expect("metrics.json parses");
-    assert_eq!(m["complete"], serde_json::Value::Bool(false));
-    let t_fail = m["failure"]["t"].as_f64().expect("failure time");
-    let mut rdr = csv::Reader::from_path(part.join("timeseries.csv")).expect("csv");
-    let last: f64 = rdr.records().last().expect("rows").expect("row")[0]
-        .parse()
-        .expect("t");
-    assert!(
-        last <= t_fail && t_fail < last + 0.01 + 1e-12,
-        "{last} vs {t_fail}"
-    );
-    assert!(part.join("PARTIAL.txt").is_file());
+    for step in ["0.001", "1e-5"] {
+        let text = edit(&text, "step = ", &format!("step = {step}"));
+        let tmp = tempfile::tempdir().expect("tempdir");
+        let o = run_text(tmp.path(), &text, &[]);
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(0), "step {step}: {err}");
+        assert!(!err.contains("chattering"), "{err}");
+        assert_eq!(listing(tmp.path()), ["out", "s.toml"], "{err}");
+        let m: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(tmp.path().join("out/metrics.json")).expect("json"),
+        )
+        .expect("metrics.json parses");
+        assert_eq!(m["complete"], serde_json::Value::Bool(true));
+    }
 }
