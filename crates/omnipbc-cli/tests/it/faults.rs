@@ -262,7 +262,7 @@ fn partial_output_survives_a_plotting_failure() {
 /// backlash, dead zone) with the heading ramp starting at t = 1e-6 s chattered at the event
 /// tolerance (the guard then stopped it: exit 1). The cause was a wheel whose rolling turns
 /// it back to its contact transition from either side, which the plant now holds there
-/// (issue 10, defect 7; crates/omnipbc-sim/tests/chatter.rs). The run completes, at the
+/// (issue 10, defect 7; crates/omnipbc-sim/tests/it/chatter.rs). The run completes, at the
 /// default step and at a hundred times smaller one. The guard itself is tested on a plant
 /// that does chatter (`chattering_guard_stops_a_zeno_plant_and_says_the_step_does_not_help`).
 #[test]

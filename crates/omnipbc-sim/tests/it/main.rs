@@ -2,6 +2,7 @@
 //! (`cargo test -p omnipbc-sim --test it`; one module: `... --test it wheels::`). Proptest keeps
 //! the failures it finds in `tests/proptest-regressions/<module>.txt`.
 
+mod chatter;
 mod closed_loop;
 mod contact_aware;
 mod controllers;

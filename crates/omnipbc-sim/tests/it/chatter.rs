@@ -23,7 +23,7 @@ use omnipbc_sim::wheels::{
 };
 use proptest::prelude::*;
 
-const EXPERIMENT: &str = include_str!("../../../scenarios/paper-experiment.toml");
+const EXPERIMENT: &str = include_str!("../../../../scenarios/paper-experiment.toml");
 
 // The paper's parameters.
 const M: f64 = 33.0;
