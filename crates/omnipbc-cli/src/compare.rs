@@ -299,8 +299,7 @@ pub fn compare(
     let scenario = load(file)?;
     let kinds = parse_controllers(controllers)?;
     let dir = OutDir::claim(out, force, crate::outdir::Mode::Replace, &[file])?;
-    let model = Model::new(scenario.robot)
-        .map_err(|e| Failure::Input(format!("{}: {e}", file.display())))?;
+    let model = scenario.model;
     let windows = compare::windows(&scenario);
     let mut runs = Vec::new();
     let mut gains = Vec::new();

@@ -155,8 +155,7 @@ pub fn model(
         )),
     };
     let s = load(file)?;
-    let model =
-        Model::new(s.robot).map_err(|e| Failure::Input(format!("{}: {e}", file.display())))?;
+    let model = s.model;
     let law = s.controller.law;
     let name = law.name();
     let gains = law.spec().values(&model);

@@ -29,7 +29,7 @@ use crate::scenario::{num, Integrator, Scenario, Warning};
 use crate::sim::{MAX_TRACKING_ERROR_M, MAX_VELOCITY_ERROR};
 use crate::text::fixed;
 use nalgebra::Vector3;
-use omnipbc_core::{Controller, EnergyShaping, Measurement, Model, Trajectory};
+use omnipbc_core::{Controller, EnergyShaping, Measurement, Model, RobotParams, Trajectory};
 
 /// The most output rows a run may have (each row is kept in memory, about 0.4 kB, and
 /// written to `timeseries.csv`, about 0.8 kB): 2e6 rows are about 1 h at 2 ms.
@@ -64,9 +64,9 @@ pub struct Issue {
 
 const AXES: [&str; 3] = ["x", "y", "theta"];
 
-/// Runs every check on a scenario whose keys are individually valid.
+/// Runs every check on a scenario whose keys and derived models are valid.
 pub fn check(s: &Scenario) -> Result<Vec<Warning>, Issue> {
-    let model = derived_model(s)?;
+    let model = s.model;
     size_limits(s, &model)?;
     reference_finite(s)?;
     initial_error(s)?;
@@ -189,9 +189,11 @@ pub fn skipped(s: &Scenario, model: &Model<f64>) -> Vec<Skipped> {
     out
 }
 
-fn derived_model(s: &Scenario) -> Result<Model<f64>, Issue> {
-    let model = Model::new(s.robot).map_err(|e| Issue {
-        key: "robot".into(),
+/// The derived model of eq. (5) of the parameters at `key` (`robot`, `plant.true`), which
+/// must be finite and positive (a gear ratio so large that `n^2` overflows is refused).
+pub(crate) fn derived_model(robot: &RobotParams<f64>, key: &str) -> Result<Model<f64>, Issue> {
+    let model = Model::new(*robot).map_err(|e| Issue {
+        key: key.into(),
         found: e.to_string(),
         expected: "valid parameters".into(),
     })?;
@@ -208,7 +210,7 @@ fn derived_model(s: &Scenario) -> Result<Model<f64>, Issue> {
     for (name, v) in derived {
         if !(v.is_finite() && v > 0.0) {
             return Err(Issue {
-                key: "robot".into(),
+                key: key.into(),
                 found: format!("parameters for which {name} = {v} (Table 1, eq. 5)"),
                 expected:
                     "parameters whose derived beta0, beta1, beta2, M and D are finite and > 0"

@@ -56,9 +56,7 @@ pub fn sim_config(s: &Scenario) -> SimConfig {
 
 /// Simulates a validated scenario.
 pub fn run(s: &Scenario) -> Run {
-    // The robot parameters were validated when the scenario was loaded.
-    let model =
-        Model::new(s.robot).unwrap_or_else(|e| unreachable!("validated parameters rejected: {e}"));
+    let model = s.model;
     let mut controller = s.controller.build(model);
     let mut sensor = NoisySensor::new(s.sensor);
     let q0 = match s.initial_pose {
@@ -70,12 +68,7 @@ pub fn run(s: &Scenario) -> Run {
     let mut actuator = Driver::new(s.voltage_limit, &s.driver);
     let mut contact = None;
     // The simulated plant: the controller's model, or `[plant.true]` where it differs.
-    let plant_model = match s.true_robot {
-        Some(p) => {
-            Model::new(p).unwrap_or_else(|e| unreachable!("validated parameters rejected: {e}"))
-        }
-        None => model,
-    };
+    let plant_model = s.plant_model;
     let (records, event_times, failure, stats) = match s.plant.model {
         PlantModel::Nominal => {
             let plant = NominalPlant { model: plant_model };

@@ -4,7 +4,7 @@
 //! keys are errors, and so are keys that the chosen `kind` does not use.
 
 use omnipbc_core::params::{BackEmf, ContactRadius, MotorParams, ParamError, RobotParams};
-use omnipbc_core::{Heading, Path, Reference};
+use omnipbc_core::{Heading, Model, Path, Reference};
 use serde::{Deserialize, Deserializer};
 use std::collections::BTreeMap;
 use std::fmt;
@@ -353,6 +353,11 @@ pub struct Scenario {
     pub sensor: SensorSpec,
     /// Gains per kind (by name) from `[compare.<kind>]` tables, for `omnipbc compare`.
     pub compare: BTreeMap<&'static str, ControllerSpec>,
+    /// The controller's model of eq. (5), derived from `robot` and validated at load time
+    /// (finite, positive), so that nothing downstream derives or validates it again.
+    pub model: Model<f64>,
+    /// The simulated plant's model: from `[plant.true]`, else `model`.
+    pub plant_model: Model<f64>,
 }
 
 /// Output interval of a continuous-time controller, s (the contract's 0.01 s).
@@ -1113,6 +1118,12 @@ fn validate(raw: RawScenario, ctx: &Ctx<'_>) -> Result<(Scenario, Vec<Warning>),
         ));
     }
 
+    let invalid = |i: crate::checks::Issue| ctx.invalid(&i.key, i.found, i.expected);
+    let nominal = crate::checks::derived_model(&robot, "robot").map_err(invalid)?;
+    let plant_model = match &true_robot {
+        Some(p) => crate::checks::derived_model(p, "plant.true").map_err(invalid)?,
+        None => nominal,
+    };
     let scenario = Scenario {
         name: raw.name,
         duration,
@@ -1129,6 +1140,8 @@ fn validate(raw: RawScenario, ctx: &Ctx<'_>) -> Result<(Scenario, Vec<Warning>),
         true_robot,
         sensor,
         compare,
+        model: nominal,
+        plant_model,
     };
     warnings.extend(
         crate::checks::check(&scenario).map_err(|i| ctx.invalid(&i.key, i.found, i.expected))?,

@@ -400,6 +400,15 @@ fn text_cases() -> Vec<Case> {
             "parameters for which beta0 = inf",
             "finite and > 0",
         ),
+        // The simulated plant's derived model is validated at load time too (it failed as a
+        // non-finite state at t = 0.001 s).
+        case(
+            "true-derived-overflow",
+            format!("{p}\n[plant.true.motor]\ngear_ratio = 1e200\n"),
+            "plant.true",
+            "parameters for which beta0 = inf",
+            "finite and > 0",
+        ),
         case(
             "initial-far",
             e("pose = ", "pose = [5000.0, 0.0, 0.0]"),
