@@ -24,5 +24,5 @@ pub mod wheels;
 pub mod wheels_report;
 
 pub use plant::{NominalPlant, Plant};
-pub use sim::{simulate, Outcome, Record, SimConfig};
+pub use sim::{Outcome, Record, SimConfig, Simulator};
 pub use wheels::WheelsPlant;

@@ -5,8 +5,8 @@ use crate::metrics::{self, ErrorMetrics, LyapunovSample, StabilityCheck};
 use crate::noise::NoisySensor;
 use crate::odometry::{Odometry, WheelsSensor};
 use crate::plant::NominalPlant;
-use crate::scenario::{Integrator, PlantModel, Scenario};
-use crate::sim::{self, IntegratorConfig, Record, SimConfig, Stats};
+use crate::scenario::{PlantModel, Scenario};
+use crate::sim::{self, Record, SimConfig, Stats};
 use crate::stability::{self, PassivityCheck, PassivitySample};
 use crate::wheels::WheelsPlant;
 use crate::wheels_report::{self, ContactLog, EstimateDoc};
@@ -37,18 +37,7 @@ pub fn sim_config(s: &Scenario) -> SimConfig {
     SimConfig {
         duration: s.duration,
         timing: s.controller.timing,
-        integrator: match s.plant.integrator {
-            Integrator::Rk4 { step } => IntegratorConfig::Rk4 { step },
-            Integrator::Dopri5 {
-                rtol,
-                atol,
-                max_step,
-            } => IntegratorConfig::Dopri5 {
-                rtol,
-                atol,
-                max_step,
-            },
-        },
+        integrator: s.plant.integrator,
         max_distance: sim::MAX_TRACKING_ERROR_M,
         max_speed: sim::MAX_VELOCITY_ERROR,
     }
@@ -72,16 +61,13 @@ pub fn run(s: &Scenario) -> Run {
     let (records, event_times, failure, stats) = match s.plant.model {
         PlantModel::Nominal => {
             let plant = NominalPlant { model: plant_model };
-            let o = sim::simulate(
-                &plant,
-                &mut controller,
-                &s.reference,
-                &mut sensor,
-                &mut actuator,
-                &q0,
-                &v0,
-                &cfg,
-            );
+            let o = sim::Simulator {
+                plant: &plant,
+                sensor: &mut sensor,
+                actuator: &mut actuator,
+                config: cfg,
+            }
+            .run(&mut controller, &s.reference, &q0, &v0);
             (
                 o.records,
                 o.events.iter().map(|e| e.t).collect(),
@@ -102,16 +88,13 @@ pub fn run(s: &Scenario) -> Run {
                     s.controller.timing.row_interval(),
                 )),
             };
-            let o = sim::simulate(
-                &plant,
-                &mut controller,
-                &s.reference,
-                &mut sensor,
-                &mut actuator,
-                &q0,
-                &v0,
-                &cfg,
-            );
+            let o = sim::Simulator {
+                plant: &plant,
+                sensor: &mut sensor,
+                actuator: &mut actuator,
+                config: cfg,
+            }
+            .run(&mut controller, &s.reference, &q0, &v0);
             contact = Some(ContactLog::new(&plant, &q0, &v0, &o.records, &o.events));
             (
                 o.records,

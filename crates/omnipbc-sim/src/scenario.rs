@@ -310,12 +310,8 @@ pub enum PlantModel {
     },
 }
 
-/// How the plant is integrated.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum Integrator {
-    Rk4 { step: f64 },
-    Dopri5 { rtol: f64, atol: f64, max_step: f64 },
-}
+/// How the plant is integrated: the simulator's own settings, validated here.
+pub use crate::sim::Integrator;
 
 /// The plant section.
 #[derive(Clone, Copy, Debug, PartialEq)]

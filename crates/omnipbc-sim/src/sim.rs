@@ -37,6 +37,12 @@ pub trait Sensor<P: Plant> {
     fn measure(&mut self, t: f64, plant: &P, x: &P::State) -> Measurement<f64>;
 }
 
+impl<P: Plant, S: Sensor<P> + ?Sized> Sensor<P> for &mut S {
+    fn measure(&mut self, t: f64, plant: &P, x: &P::State) -> Measurement<f64> {
+        (**self).measure(t, plant, x)
+    }
+}
+
 /// A simulated sensor bound to the plant's state at one instant: the core's sensor trait.
 pub struct AtState<'a, S, P: Plant> {
     /// The simulated sensor.
@@ -72,11 +78,21 @@ pub type VoltageLimit = omnipbc_core::VoltageLimit<f64>;
 
 /// How the plant is integrated.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub enum IntegratorConfig {
+pub enum Integrator {
     /// Classical RK4 with this step (s); intervals are split into whole sub-steps.
-    Rk4 { step: f64 },
+    Rk4 {
+        /// s.
+        step: f64,
+    },
     /// Dormand-Prince 5(4), adaptive.
-    Dopri5 { rtol: f64, atol: f64, max_step: f64 },
+    Dopri5 {
+        /// Relative tolerance.
+        rtol: f64,
+        /// Absolute tolerance.
+        atol: f64,
+        /// The longest step, s.
+        max_step: f64,
+    },
 }
 
 /// When the controller runs: parsed once from the scenario's `controller.sample_time` (0 =
@@ -129,7 +145,7 @@ pub struct SimConfig {
     /// s.
     pub duration: f64,
     pub timing: Timing,
-    pub integrator: IntegratorConfig,
+    pub integrator: Integrator,
     /// A translation tracking error `hypot(e_x, e_y)` above this (m) counts as divergence and
     /// stops the run (see [`MAX_TRACKING_ERROR_M`]). The error, not the distance from the
     /// origin, so that long runs along a line are not cut short.
@@ -366,141 +382,161 @@ impl<P: Plant> Integrate<'_, P> {
     }
 }
 
-/// Runs a scenario: `plant` from `x0`, `controller` tracking `reference`.
-#[allow(clippy::too_many_arguments)]
-pub fn simulate<P, C, R, S, A>(
-    plant: &P,
-    controller: &mut C,
-    reference: &R,
-    sensor: &mut S,
-    actuator: &mut A,
-    q0: &Vector3<f64>,
-    q_dot0: &Vector3<f64>,
-    cfg: &SimConfig,
-) -> Outcome<P::Mode>
+/// The simulator: a plant with the sensor the controller reads it through, the actuator
+/// between the controller and its motors, and how the loop runs (timing, integrator,
+/// divergence limits). The plant is borrowed (a model is immutable, MuJoCo's mjModel); the
+/// state lives in each [`Simulator::run`].
+pub struct Simulator<'p, P, S, A> {
+    /// The plant integrated.
+    pub plant: &'p P,
+    /// What the controller reads.
+    pub sensor: S,
+    /// What stands between the command and the motor terminals.
+    pub actuator: A,
+    /// Duration, timing, integrator and divergence limits.
+    pub config: SimConfig,
+}
+
+impl<P, S, A> Simulator<'_, P, S, A>
 where
     P: Plant,
-    C: Controller<f64>,
-    R: Trajectory<f64>,
     S: Sensor<P>,
     A: Actuator<f64>,
 {
-    let n = cfg.intervals();
-    let dt = cfg.row_interval();
-    let mut records = Vec::with_capacity(n + 1);
-    let mut events = Vec::new();
-    let mut failure = None;
-    let stepper = match cfg.integrator {
-        IntegratorConfig::Rk4 { step } => Stepper::Rk4 { step },
-        IntegratorConfig::Dopri5 {
-            rtol,
-            atol,
-            max_step,
-        } => Stepper::Dopri5(Dopri5::new(rtol, atol, max_step)),
-    };
-    let mut integ = Integrate {
-        plant,
-        stepper,
-        stats: Stats::default(),
-    };
-    let mut x = plant.initial_state(q0, q_dot0);
-    let mut mode = plant.mode(&x);
-    let continuous = matches!(cfg.timing, Timing::Continuous { .. });
-    for k in 0..=n {
-        let t = k as f64 * dt;
-        let r = reference.sample(t);
-        let omnipbc_core::Sample {
-            measurement: meas,
-            command,
-            u,
-        } = omnipbc_core::sample(
-            t,
-            &r,
-            &mut AtState {
-                sensor: &mut *sensor,
-                plant,
-                x: &x,
-            },
-            controller,
-            actuator,
-        );
-        // The mode the held voltage leads to (recorded as an event when advancing).
-        let mode_now = plant.next_mode(t, &x, &u, mode);
-        let q = plant.pose(&x);
-        let q_dot = plant.velocity(&x);
-        let q_ddot = plant.acceleration(t, &x, mode_now, &u);
-        records.push(Record {
-            t,
-            q,
-            q_dot,
-            q_ddot,
-            reference: r,
-            measurement: meas,
-            command,
-            u,
-            controller_state: controller.state(),
-        });
-        if let Some(cause) = divergence(&q, &q_dot, &u, &r, cfg) {
-            failure = Some(Failure { t, cause });
-            break;
-        }
-        if k == n {
-            break;
-        }
-        let t_next = (k + 1) as f64 * dt;
-        let result = if continuous {
-            // The controller inside the loop, stopping at reference breakpoints.
-            let mut ta = t;
-            let mut xa = x;
-            let mut res = Ok(xa);
-            while ta < t_next {
-                let tb = match reference.next_breakpoint(ta) {
-                    Some(b) if b < t_next - 1e-12 => b,
-                    _ => t_next,
-                };
-                let mut u_of = |tt: f64, xx: &P::State| {
-                    let rr = reference.sample(tt);
-                    let mut at = AtState {
-                        sensor: &mut *sensor,
-                        plant,
-                        x: xx,
-                    };
-                    omnipbc_core::sample(tt, &rr, &mut at, &mut *controller, &mut *actuator).u
-                };
-                res = integ.advance(&mut u_of, ta, &xa, tb, &mut mode, &mut events);
-                match res {
-                    Ok(xb) => {
-                        xa = xb;
-                        ta = tb;
-                    }
-                    Err(_) => break,
-                }
-            }
-            res
-        } else {
-            let mut u_of = |_t: f64, _x: &P::State| u;
-            integ.advance(&mut u_of, t, &x, t_next, &mut mode, &mut events)
+    /// Runs `controller` tracking `reference` from the pose `q0` and the velocity `q_dot0`
+    /// (the loop in the module's docs).
+    pub fn run<C, R>(
+        &mut self,
+        controller: &mut C,
+        reference: &R,
+        q0: &Vector3<f64>,
+        q_dot0: &Vector3<f64>,
+    ) -> Outcome<P::Mode>
+    where
+        C: Controller<f64>,
+        R: Trajectory<f64>,
+    {
+        let plant = self.plant;
+        let sensor = &mut self.sensor;
+        let actuator = &mut self.actuator;
+        let cfg = &self.config;
+        let n = cfg.intervals();
+        let dt = cfg.row_interval();
+        let mut records = Vec::with_capacity(n + 1);
+        let mut events = Vec::new();
+        let mut failure = None;
+        let stepper = match cfg.integrator {
+            Integrator::Rk4 { step } => Stepper::Rk4 { step },
+            Integrator::Dopri5 {
+                rtol,
+                atol,
+                max_step,
+            } => Stepper::Dopri5(Dopri5::new(rtol, atol, max_step)),
         };
-        match result {
-            Ok(xn) => x = xn,
-            Err(e) => {
-                failure = Some(Failure {
-                    t: match e {
-                        IntegrationError::NonFinite { t }
-                        | IntegrationError::StepTooSmall { t, .. }
-                        | IntegrationError::Chattering { t, .. } => t,
-                    },
-                    cause: e.to_string(),
-                });
+        let mut integ = Integrate {
+            plant,
+            stepper,
+            stats: Stats::default(),
+        };
+        let mut x = plant.initial_state(q0, q_dot0);
+        let mut mode = plant.mode(&x);
+        let continuous = matches!(cfg.timing, Timing::Continuous { .. });
+        for k in 0..=n {
+            let t = k as f64 * dt;
+            let r = reference.sample(t);
+            let omnipbc_core::Sample {
+                measurement: meas,
+                command,
+                u,
+            } = omnipbc_core::sample(
+                t,
+                &r,
+                &mut AtState {
+                    sensor: &mut *sensor,
+                    plant,
+                    x: &x,
+                },
+                controller,
+                actuator,
+            );
+            // The mode the held voltage leads to (recorded as an event when advancing).
+            let mode_now = plant.next_mode(t, &x, &u, mode);
+            let q = plant.pose(&x);
+            let q_dot = plant.velocity(&x);
+            let q_ddot = plant.acceleration(t, &x, mode_now, &u);
+            records.push(Record {
+                t,
+                q,
+                q_dot,
+                q_ddot,
+                reference: r,
+                measurement: meas,
+                command,
+                u,
+                controller_state: controller.state(),
+            });
+            if let Some(cause) = divergence(&q, &q_dot, &u, &r, cfg) {
+                failure = Some(Failure { t, cause });
                 break;
             }
+            if k == n {
+                break;
+            }
+            let t_next = (k + 1) as f64 * dt;
+            let result = if continuous {
+                // The controller inside the loop, stopping at reference breakpoints.
+                let mut ta = t;
+                let mut xa = x;
+                let mut res = Ok(xa);
+                while ta < t_next {
+                    let tb = match reference.next_breakpoint(ta) {
+                        Some(b) if b < t_next - 1e-12 => b,
+                        _ => t_next,
+                    };
+                    let mut u_of = |tt: f64, xx: &P::State| {
+                        let rr = reference.sample(tt);
+                        let mut at = AtState {
+                            sensor: &mut *sensor,
+                            plant,
+                            x: xx,
+                        };
+                        omnipbc_core::sample(tt, &rr, &mut at, &mut *controller, &mut *actuator).u
+                    };
+                    res = integ.advance(&mut u_of, ta, &xa, tb, &mut mode, &mut events);
+                    match res {
+                        Ok(xb) => {
+                            xa = xb;
+                            ta = tb;
+                        }
+                        Err(_) => break,
+                    }
+                }
+                res
+            } else {
+                let mut u_of = |_t: f64, _x: &P::State| u;
+                integ.advance(&mut u_of, t, &x, t_next, &mut mode, &mut events)
+            };
+            match result {
+                Ok(xn) => x = xn,
+                Err(e) => {
+                    failure = Some(Failure {
+                        t: match e {
+                            IntegrationError::NonFinite { t }
+                            | IntegrationError::StepTooSmall { t, .. }
+                            | IntegrationError::Chattering { t, .. } => t,
+                        },
+                        cause: e.to_string(),
+                    });
+                    break;
+                }
+            }
         }
-    }
-    Outcome {
-        records,
-        events,
-        failure,
-        stats: integ.stats,
+        Outcome {
+            records,
+            events,
+            failure,
+            stats: integ.stats,
+        }
     }
 }
 

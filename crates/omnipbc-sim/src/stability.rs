@@ -160,16 +160,13 @@ mod tests {
         let kp = Vector3::from(s.controller.law.spec().kp());
         let mut ctrl = EnergyShaping::passivity(nominal, kp);
         let q0 = Vector3::from(s.initial_pose.expect("pose"));
-        let out = sim::simulate(
-            &NominalPlant { model: plant },
-            &mut ctrl,
-            &s.reference,
-            &mut IdealSensor,
-            &mut VoltageLimit { limit: None },
-            &q0,
-            &Vector3::zeros(),
-            &report::sim_config(&s),
-        );
+        let out = sim::Simulator {
+            plant: &NominalPlant { model: plant },
+            sensor: &mut IdealSensor,
+            actuator: &mut VoltageLimit { limit: None },
+            config: report::sim_config(&s),
+        }
+        .run(&mut ctrl, &s.reference, &q0, &Vector3::zeros());
         assert!(out.failure.is_none());
         let lyap = metrics::lyapunov_samples(&nominal, &kp, &Vector3::zeros(), &out.records);
         let dm = nominal.mass_diag() - plant.mass_diag();

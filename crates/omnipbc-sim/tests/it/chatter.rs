@@ -14,9 +14,7 @@ use omnipbc_core::{
 use omnipbc_sim::plant::Plant;
 use omnipbc_sim::report;
 use omnipbc_sim::scenario::Scenario;
-use omnipbc_sim::sim::{
-    self, IdealSensor, IntegratorConfig, Outcome, SimConfig, Timing, VoltageLimit,
-};
+use omnipbc_sim::sim::{self, IdealSensor, Integrator, Outcome, SimConfig, Timing, VoltageLimit};
 use omnipbc_sim::wheels::{
     Backlash, Contact, ContactMode, CoulombFriction, WheelFriction, WheelsMode, WheelsOptions,
     WheelsPlant,
@@ -115,20 +113,17 @@ fn open_loop(
     let cfg = SimConfig {
         duration,
         timing: Timing::Sampled { period },
-        integrator: IntegratorConfig::Rk4 { step },
+        integrator: Integrator::Rk4 { step },
         max_distance: 1e4,
         max_speed: 1e3,
     };
-    sim::simulate(
+    sim::Simulator {
         plant,
-        &mut Constant(u),
-        &reference,
-        &mut IdealSensor,
-        &mut VoltageLimit::default(),
-        &Vector3::zeros(),
-        &q_dot0,
-        &cfg,
-    )
+        sensor: &mut IdealSensor,
+        actuator: &mut VoltageLimit::default(),
+        config: cfg,
+    }
+    .run(&mut Constant(u), &reference, &Vector3::zeros(), &q_dot0)
 }
 
 fn world_from_body(theta: f64) -> Matrix3<f64> {
@@ -631,19 +626,21 @@ fn chattering_guard_stops_a_zeno_plant_and_says_the_step_does_not_help() {
         let cfg = SimConfig {
             duration: 0.05,
             timing: Timing::Sampled { period: 0.01 },
-            integrator: IntegratorConfig::Rk4 { step },
+            integrator: Integrator::Rk4 { step },
             max_distance: 1e4,
             max_speed: 1e3,
         };
-        let o = sim::simulate(
-            &Zeno,
+        let o = sim::Simulator {
+            plant: &Zeno,
+            sensor: &mut IdealSensor,
+            actuator: &mut VoltageLimit::default(),
+            config: cfg,
+        }
+        .run(
             &mut Constant(Vector3::zeros()),
             &reference,
-            &mut IdealSensor,
-            &mut VoltageLimit::default(),
             &Vector3::new(0.0123, 0.0, 0.0),
             &Vector3::zeros(),
-            &cfg,
         );
         let f = o.failure.expect("the guard stops the run");
         assert!((f.t - 0.0123).abs() < 1e-8, "{}", f.t);

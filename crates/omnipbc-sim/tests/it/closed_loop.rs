@@ -8,7 +8,7 @@ use omnipbc_sim::ode::{rk4_step, Dopri5};
 use omnipbc_sim::plant::Plant;
 use omnipbc_sim::report;
 use omnipbc_sim::scenario::Scenario;
-use omnipbc_sim::sim::{simulate, IdealSensor, IntegratorConfig, SimConfig, Timing, VoltageLimit};
+use omnipbc_sim::sim::{IdealSensor, Integrator, SimConfig, Simulator, Timing, VoltageLimit};
 
 /// The paper's scenario with a continuous-time controller (sample_time = 0).
 fn paper_continuous(duration: f64, plant_table: &str) -> Scenario {
@@ -253,21 +253,18 @@ fn sampled_loop_order_zero_order_hold() {
     let cfg = SimConfig {
         duration: 0.2,
         timing: Timing::Sampled { period: ts },
-        integrator: IntegratorConfig::Rk4 { step: 0.0025 },
+        integrator: Integrator::Rk4 { step: 0.0025 },
         max_distance: 1e9,
         max_speed: 1e9,
     };
     let mut c = Counter { calls: Vec::new() };
-    let out = simulate(
-        &Integrator3,
-        &mut c,
-        &Still,
-        &mut IdealSensor,
-        &mut VoltageLimit { limit: Some(5.5) },
-        &Vector3::zeros(),
-        &Vector3::zeros(),
-        &cfg,
-    );
+    let out = Simulator {
+        plant: &Integrator3,
+        sensor: &mut IdealSensor,
+        actuator: &mut VoltageLimit { limit: Some(5.5) },
+        config: cfg,
+    }
+    .run(&mut c, &Still, &Vector3::zeros(), &Vector3::zeros());
     assert_eq!(out.records.len(), 21);
     assert_eq!(c.calls.len(), 21, "one controller call per sample");
     let mut applied_sum = 0.0;

@@ -10,9 +10,7 @@ use omnipbc_core::{
     RobotParams, Trajectory,
 };
 use omnipbc_sim::plant::Plant;
-use omnipbc_sim::sim::{
-    simulate, IntegratorConfig, Record, Sensor, SimConfig, Timing, VoltageLimit,
-};
+use omnipbc_sim::sim::{Integrator, Record, Sensor, SimConfig, Simulator, Timing, VoltageLimit};
 
 const D_IN: f64 = 0.147;
 const D_OUT: f64 = 0.236;
@@ -84,7 +82,7 @@ fn run_from<C: Controller<f64>>(
     let cfg = SimConfig {
         duration: 30.0,
         timing,
-        integrator: IntegratorConfig::Dopri5 {
+        integrator: Integrator::Dopri5 {
             rtol: 1e-10,
             atol: 1e-12,
             max_step: 0.01,
@@ -92,16 +90,13 @@ fn run_from<C: Controller<f64>>(
         max_distance: 1e4,
         max_speed: 1e3,
     };
-    let o = simulate(
-        &SwitchedPlant { model },
-        c,
-        &reference,
-        &mut RadiiSensor,
-        &mut VoltageLimit { limit: None },
-        &(r0.q + e0),
-        &r0.q_dot,
-        &cfg,
-    );
+    let o = Simulator {
+        plant: &SwitchedPlant { model },
+        sensor: &mut RadiiSensor,
+        actuator: &mut VoltageLimit { limit: None },
+        config: cfg,
+    }
+    .run(c, &reference, &(r0.q + e0), &r0.q_dot);
     assert!(o.failure.is_none(), "{:?}", o.failure);
     (o.records, o.events.len())
 }

@@ -8,7 +8,7 @@ use omnipbc_core::{
 };
 use omnipbc_sim::plant::{NominalPlant, Plant};
 use omnipbc_sim::sim::{
-    simulate, IdealSensor, IntegratorConfig, Record, SimConfig, Timing, VoltageLimit,
+    IdealSensor, Integrator, Record, SimConfig, Simulator, Timing, VoltageLimit,
 };
 
 fn model() -> Model<f64> {
@@ -21,7 +21,7 @@ fn continuous(duration: f64) -> SimConfig {
         timing: Timing::Continuous {
             output_interval: 0.01,
         },
-        integrator: IntegratorConfig::Dopri5 {
+        integrator: Integrator::Dopri5 {
             rtol: 1e-11,
             atol: 1e-13,
             max_step: 0.01,
@@ -35,7 +35,7 @@ fn sampled(duration: f64) -> SimConfig {
     SimConfig {
         duration,
         timing: Timing::Sampled { period: 0.01 },
-        integrator: IntegratorConfig::Rk4 { step: 0.001 },
+        integrator: Integrator::Rk4 { step: 0.001 },
         max_distance: 1e4,
         max_speed: 1e3,
     }
@@ -66,16 +66,13 @@ fn run<P: Plant, C: Controller<f64>>(
     v0: Vector3<f64>,
     cfg: &SimConfig,
 ) -> Vec<Record> {
-    let o = simulate(
+    let o = Simulator {
         plant,
-        c,
-        reference,
-        &mut IdealSensor,
-        &mut VoltageLimit { limit: None },
-        &q0,
-        &v0,
-        cfg,
-    );
+        sensor: &mut IdealSensor,
+        actuator: &mut VoltageLimit { limit: None },
+        config: *cfg,
+    }
+    .run(c, reference, &q0, &v0);
     assert!(o.failure.is_none(), "{:?}", o.failure);
     o.records
 }

@@ -9,7 +9,7 @@ use omnipbc_core::{Heading, Path, Reference};
 use omnipbc_sim::plant::Plant;
 use omnipbc_sim::report;
 use omnipbc_sim::scenario::Scenario;
-use omnipbc_sim::sim::{self, IdealSensor, IntegratorConfig, SimConfig, Timing, VoltageLimit};
+use omnipbc_sim::sim::{self, IdealSensor, Integrator, SimConfig, Timing, VoltageLimit};
 use omnipbc_sim::wheels::{
     Backlash, Contact, ContactMode, CoulombFriction, Disturbance, WheelFriction, WheelsMode,
     WheelsOptions, WheelsPlant,
@@ -226,19 +226,21 @@ fn open_loop(
     let cfg = SimConfig {
         duration,
         timing: Timing::Sampled { period: 0.01 },
-        integrator: IntegratorConfig::Rk4 { step },
+        integrator: Integrator::Rk4 { step },
         max_distance: 1e4,
         max_speed: 1e3,
     };
-    let o = sim::simulate(
+    let o = sim::Simulator {
         plant,
+        sensor: &mut IdealSensor,
+        actuator: &mut VoltageLimit::default(),
+        config: cfg,
+    }
+    .run(
         &mut Constant(u),
         &reference,
-        &mut IdealSensor,
-        &mut VoltageLimit::default(),
         &Vector3::zeros(),
         &Vector3::zeros(),
-        &cfg,
     );
     assert!(o.failure.is_none());
     o
