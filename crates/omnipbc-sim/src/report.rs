@@ -175,10 +175,75 @@ pub struct FailureDoc {
     pub cause: String,
 }
 
-/// The columns of the controller's own state per wheel, V ([`omnipbc_core::Controller::state`]):
-/// the kinematic law's integral term, the adaptive law's bias estimate; NaN for the laws
-/// without state.
-pub const STATE_COLUMNS: [&str; 3] = ["ctrl_state1", "ctrl_state2", "ctrl_state3"];
+/// What a column of `timeseries.csv` reads from one row.
+pub struct RowView<'a> {
+    /// The record.
+    pub r: &'a Record,
+    /// `V` of eq. (12) and its rate at the record.
+    pub l: &'a LyapunovSample,
+    /// The tracking error `q - q_d`, heading wrapped.
+    pub e: Vector3<f64>,
+    /// The contact radius of each wheel, m.
+    pub radii: [f64; 3],
+    /// The controller's own state per wheel (NaN for the laws without state).
+    pub state: Vector3<f64>,
+}
+
+/// A column: its name and how its value is read from a row.
+pub type Column = (&'static str, fn(&RowView<'_>) -> f64);
+
+/// The columns of `timeseries.csv`, defined once: the header and every row are built from
+/// this table (docs/scenario.md documents each). The contract's columns come first; new
+/// columns are appended at the end.
+pub const COLUMNS: &[Column] = &[
+    ("t", |v| v.r.t),
+    ("x", |v| v.r.q.x),
+    ("y", |v| v.r.q.y),
+    ("theta", |v| v.r.q.z),
+    ("x_d", |v| v.r.reference.q.x),
+    ("y_d", |v| v.r.reference.q.y),
+    ("theta_d", |v| v.r.reference.q.z),
+    ("e_x", |v| v.e.x),
+    ("e_y", |v| v.e.y),
+    ("e_theta", |v| v.e.z),
+    ("u1", |v| v.r.u.x),
+    ("u2", |v| v.r.u.y),
+    ("u3", |v| v.r.u.z),
+    ("x_dot", |v| v.r.q_dot.x),
+    ("y_dot", |v| v.r.q_dot.y),
+    ("theta_dot", |v| v.r.q_dot.z),
+    ("x_d_dot", |v| v.r.reference.q_dot.x),
+    ("y_d_dot", |v| v.r.reference.q_dot.y),
+    ("theta_d_dot", |v| v.r.reference.q_dot.z),
+    ("lyapunov", |v| v.l.v),
+    ("lyapunov_rate", |v| v.l.rate_direct),
+    ("x_hat", |v| v.r.measurement.q.x),
+    ("y_hat", |v| v.r.measurement.q.y),
+    ("theta_hat", |v| v.r.measurement.q.z),
+    ("L1", |v| v.radii[0]),
+    ("L2", |v| v.radii[1]),
+    ("L3", |v| v.radii[2]),
+    ("u1_cmd", |v| v.r.command.u.x),
+    ("u2_cmd", |v| v.r.command.u.y),
+    ("u3_cmd", |v| v.r.command.u.z),
+    ("u1_ff_acc", |v| v.r.command.u_ff_acc.x),
+    ("u2_ff_acc", |v| v.r.command.u_ff_acc.y),
+    ("u3_ff_acc", |v| v.r.command.u_ff_acc.z),
+    ("u1_ff_vel", |v| v.r.command.u_ff_vel.x),
+    ("u2_ff_vel", |v| v.r.command.u_ff_vel.y),
+    ("u3_ff_vel", |v| v.r.command.u_ff_vel.z),
+    ("u1_shaping", |v| v.r.command.u_shaping.x),
+    ("u2_shaping", |v| v.r.command.u_shaping.y),
+    ("u3_shaping", |v| v.r.command.u_shaping.z),
+    ("u1_damping", |v| v.r.command.u_damping.x),
+    ("u2_damping", |v| v.r.command.u_damping.y),
+    ("u3_damping", |v| v.r.command.u_damping.z),
+    // The law's own state per wheel, V (`Controller::state`): the kinematic law's integral
+    // term, the adaptive law's bias estimate; NaN for the laws without state.
+    ("ctrl_state1", |v| v.state.x),
+    ("ctrl_state2", |v| v.state.y),
+    ("ctrl_state3", |v| v.state.z),
+];
 
 impl Run {
     /// The metrics of this run.
@@ -237,95 +302,24 @@ impl Run {
         }
     }
 
-    /// Writes `timeseries.csv`.
+    /// Writes `timeseries.csv`: one row per record, the columns of [`COLUMNS`] in order.
     pub fn write_timeseries(&self, w: impl Write) -> csv::Result<()> {
         let mut out = csv::Writer::from_writer(w);
-        let mut header: Vec<String> = [
-            "t",
-            "x",
-            "y",
-            "theta",
-            "x_d",
-            "y_d",
-            "theta_d",
-            "e_x",
-            "e_y",
-            "e_theta",
-            "u1",
-            "u2",
-            "u3",
-            "x_dot",
-            "y_dot",
-            "theta_dot",
-            "x_d_dot",
-            "y_d_dot",
-            "theta_d_dot",
-            "lyapunov",
-            "lyapunov_rate",
-            "x_hat",
-            "y_hat",
-            "theta_hat",
-            "L1",
-            "L2",
-            "L3",
-        ]
-        .iter()
-        .map(|s| s.to_string())
-        .collect();
-        for part in ["cmd", "ff_acc", "ff_vel", "shaping", "damping"] {
-            for i in 1..=3 {
-                header.push(format!("u{i}_{part}"));
-            }
-        }
-        // The law's own state per wheel (V): the kinematic integral, the adaptive estimate.
-        header.extend(STATE_COLUMNS.iter().map(|s| s.to_string()));
-        out.write_record(&header)?;
-        let mut row: Vec<String> = Vec::with_capacity(header.len());
+        out.write_record(COLUMNS.iter().map(|(name, _)| *name))?;
+        let mut row: Vec<String> = Vec::with_capacity(COLUMNS.len());
         for (k, (r, l)) in self.records.iter().zip(&self.lyapunov).enumerate() {
-            row.clear();
-            let radii = match &self.contact {
-                Some(c) => c.radii.get(k).copied().unwrap_or([f64::NAN; 3]),
-                None => [self.model.l0(); 3],
+            let view = RowView {
+                r,
+                l,
+                e: metrics::tracking_error(r),
+                radii: match &self.contact {
+                    Some(c) => c.radii.get(k).copied().unwrap_or([f64::NAN; 3]),
+                    None => [self.model.l0(); 3],
+                },
+                state: r.controller_state.unwrap_or(Vector3::repeat(f64::NAN)),
             };
-            let e = metrics::tracking_error(r);
-            let vals = [
-                r.t,
-                r.q.x,
-                r.q.y,
-                r.q.z,
-                r.reference.q.x,
-                r.reference.q.y,
-                r.reference.q.z,
-                e.x,
-                e.y,
-                e.z,
-                r.u.x,
-                r.u.y,
-                r.u.z,
-                r.q_dot.x,
-                r.q_dot.y,
-                r.q_dot.z,
-                r.reference.q_dot.x,
-                r.reference.q_dot.y,
-                r.reference.q_dot.z,
-                l.v,
-                l.rate_direct,
-                r.measurement.q.x,
-                r.measurement.q.y,
-                r.measurement.q.z,
-                radii[0],
-                radii[1],
-                radii[2],
-            ];
-            row.extend(vals.iter().map(|v| v.to_string()));
-            let c = &r.command;
-            for part in [c.u, c.u_ff_acc, c.u_ff_vel, c.u_shaping, c.u_damping] {
-                row.extend(part.iter().map(|v| v.to_string()));
-            }
-            let state = r
-                .controller_state
-                .unwrap_or(nalgebra::Vector3::repeat(f64::NAN));
-            row.extend(state.iter().map(|v| v.to_string()));
+            row.clear();
+            row.extend(COLUMNS.iter().map(|(_, value)| value(&view).to_string()));
             out.write_record(&row)?;
         }
         out.flush()?;
