@@ -45,8 +45,30 @@ use crate::plant::Plant;
 use nalgebra::{Matrix3, SVector, Vector3};
 use omnipbc_core::Model;
 
-/// The state of the wheels plant: `[x, y, theta, x', y', theta', phi_1..3, i_1..3]`.
+/// The state of the wheels plant, 18 numbers at the offsets of [`state`]: pose, world-frame
+/// velocity, wheel angles, armature currents, motor speeds and backlash gaps.
 pub type WheelsState = SVector<f64, 18>;
+
+/// Where each quantity sits in a [`WheelsState`] (wheel `i` at `OFFSET + i`).
+pub mod state {
+    /// `x, y, theta` (m, m, rad).
+    pub const POSE: usize = 0;
+    /// The heading `theta`, rad.
+    pub const THETA: usize = 2;
+    /// World-frame `x', y', theta'` (m/s, m/s, rad/s).
+    pub const VELOCITY: usize = 3;
+    /// `theta'`, rad/s.
+    pub const THETA_DOT: usize = 5;
+    /// Wheel angles `phi_i`, rad.
+    pub const WHEEL_ANGLE: usize = 6;
+    /// Armature currents `i_i`, A (integrated with `armature_inductance`).
+    pub const CURRENT: usize = 9;
+    /// Motor-side speeds at the rim, m/s (integrated with `[plant.backlash]`).
+    pub const MOTOR_SPEED: usize = 12;
+    /// Backlash gaps `delta_i` at the rim, m.
+    pub const GAP: usize = 15;
+}
+use state::{CURRENT, GAP, MOTOR_SPEED, POSE, THETA, THETA_DOT, VELOCITY, WHEEL_ANGLE};
 
 /// Where each wheel touches the ground.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -257,8 +279,12 @@ impl WheelsPlant {
 
     /// The body-frame velocity `V = R(theta)^T q'` (eq. 2).
     pub fn body_velocity(x: &WheelsState) -> Vector3<f64> {
-        let (s, c) = x[2].sin_cos();
-        Vector3::new(c * x[3] + s * x[4], -s * x[3] + c * x[4], x[5])
+        let (s, c) = x[THETA].sin_cos();
+        Vector3::new(
+            c * x[VELOCITY] + s * x[VELOCITY + 1],
+            -s * x[VELOCITY] + c * x[VELOCITY + 1],
+            x[THETA_DOT],
+        )
     }
 
     /// The rim speeds `v = A^T V`, m/s.
@@ -268,12 +294,12 @@ impl WheelsPlant {
 
     /// The wheel angles `phi`, rad.
     pub fn wheel_angles(x: &WheelsState) -> Vector3<f64> {
-        Vector3::new(x[6], x[7], x[8])
+        x.fixed_rows::<3>(WHEEL_ANGLE).into_owned()
     }
 
     /// The motor-side speeds (m/s at the rim) and gaps (m) of the backlash.
     pub fn motor_speeds(x: &WheelsState) -> Vector3<f64> {
-        Vector3::new(x[12], x[13], x[14])
+        x.fixed_rows::<3>(MOTOR_SPEED).into_owned()
     }
 
     /// The speeds the motors turn at (rim-referred): `v_m` with backlash, else `v`.
@@ -287,12 +313,12 @@ impl WheelsPlant {
     /// What encoders on the motor shafts see, as wheel angles: `phi + delta / r`.
     pub fn encoder_angles(&self, x: &WheelsState) -> Vector3<f64> {
         let r = self.model.params().wheel_radius;
-        Vector3::new(x[6] + x[15] / r, x[7] + x[16] / r, x[8] + x[17] / r)
+        Vector3::from_fn(|i, _| x[WHEEL_ANGLE + i] + x[GAP + i] / r)
     }
 
     /// The armature currents, A (zero without inductance).
     pub fn currents(x: &WheelsState) -> Vector3<f64> {
-        Vector3::new(x[9], x[10], x[11])
+        x.fixed_rows::<3>(CURRENT).into_owned()
     }
 
     /// The body-frame force and torque of the disturbance at `t`.
@@ -320,7 +346,7 @@ impl WheelsPlant {
             } => {
                 let mut bits = 0u8;
                 for i in 0..3 {
-                    let k = ((x[6 + i] + phase[i]) / switch_angle).floor();
+                    let k = ((x[WHEEL_ANGLE + i] + phase[i]) / switch_angle).floor();
                     if k.rem_euclid(2.0) == 1.0 {
                         bits |= 1 << i;
                     }
@@ -355,7 +381,7 @@ impl WheelsPlant {
         else {
             return None;
         };
-        let s = (x[6 + i] + phase[i]) / switch_angle;
+        let s = (x[WHEEL_ANGLE + i] + phase[i]) / switch_angle;
         let (here, there) = if contact.outer(i) {
             (outer, inner)
         } else {
@@ -452,9 +478,13 @@ impl WheelsPlant {
         } else {
             self.a[k]
         };
-        let (s, c) = x[2].sin_cos();
-        let w = x[5];
-        let vb = Vector3::new(c * x[3] + s * x[4], -s * x[3] + c * x[4], w);
+        let (s, c) = x[THETA].sin_cos();
+        let w = x[THETA_DOT];
+        let vb = Vector3::new(
+            c * x[VELOCITY] + s * x[VELOCITY + 1],
+            -s * x[VELOCITY] + c * x[VELOCITY + 1],
+            w,
+        );
         let mut v = a.transpose() * vb; // rim speeds
         for i in 0..3 {
             if mode.pinned[i] {
@@ -481,7 +511,7 @@ impl WheelsPlant {
             }
         }
         let coriolis = Vector3::new(-p.mass * w * vb.y, p.mass * w * vb.x, 0.0);
-        let rhs = a * f - coriolis + self.disturbance_body(t, x[2]);
+        let rhs = a * f - coriolis + self.disturbance_body(t, x[THETA]);
         // A pinned wheel's rotor does not turn, so it adds no inertia to the body:
         // diag(m, m, I_v) + beta0 sum over the turning wheels of a_j a_j^T.
         let pinned_inv;
@@ -547,9 +577,13 @@ impl WheelsPlant {
         b: &Backlash,
     ) -> Accel {
         let a = &self.mode_wheel_matrix(x, mode);
-        let (s, c) = x[2].sin_cos();
-        let w = x[5];
-        let vb = Vector3::new(c * x[3] + s * x[4], -s * x[3] + c * x[4], w);
+        let (s, c) = x[THETA].sin_cos();
+        let w = x[THETA_DOT];
+        let vb = Vector3::new(
+            c * x[VELOCITY] + s * x[VELOCITY + 1],
+            -s * x[VELOCITY] + c * x[VELOCITY + 1],
+            w,
+        );
         let mut v = a.transpose() * vb;
         for i in 0..3 {
             if mode.pinned[i] {
@@ -560,7 +594,7 @@ impl WheelsPlant {
         let p = self.model.params();
         let half = 0.5 * b.width;
         let gear = Vector3::from_fn(|i, _| {
-            let d = x[15 + i];
+            let d = x[GAP + i];
             match mode.gap[i] {
                 1 => b.stiffness * (d - half) + b.damping * (vm[i] - v[i]),
                 -1 => b.stiffness * (d + half) + b.damping * (vm[i] - v[i]),
@@ -585,7 +619,7 @@ impl WheelsPlant {
             }
         }
         let coriolis = Vector3::new(-p.mass * w * vb.y, p.mass * w * vb.x, 0.0);
-        let rhs = a * gear - coriolis + self.disturbance_body(t, x[2]);
+        let rhs = a * gear - coriolis + self.disturbance_body(t, x[THETA]);
         Accel {
             body: self.body_inv * rhs,
             hold,
@@ -598,7 +632,7 @@ impl WheelsPlant {
         match self.options.backlash {
             None => [0; 3],
             Some(b) => core::array::from_fn(|i| {
-                let d = x[15 + i];
+                let d = x[GAP + i];
                 if d >= 0.5 * b.width {
                     1
                 } else if d <= -0.5 * b.width {
@@ -625,21 +659,21 @@ impl Plant for WheelsPlant {
 
     fn initial_state(&self, q0: &Vector3<f64>, q_dot0: &Vector3<f64>) -> WheelsState {
         let mut x = WheelsState::zeros();
-        x.fixed_rows_mut::<3>(0).copy_from(q0);
-        x.fixed_rows_mut::<3>(3).copy_from(q_dot0);
+        x.fixed_rows_mut::<3>(POSE).copy_from(q0);
+        x.fixed_rows_mut::<3>(VELOCITY).copy_from(q_dot0);
         if self.options.armature_inductance.is_some() {
             // Start from the steady current of zero voltage (i = -k_b omega / R_a), so that the
             // electrical state agrees with the initial velocity.
             let ra = self.model.params().motor.armature_resistance;
             let v = self.rim_speeds(&x, self.contact_mode(&x));
             for i in 0..3 {
-                x[9 + i] = -self.emf_per_speed * v[i] / ra;
+                x[CURRENT + i] = -self.emf_per_speed * v[i] / ra;
             }
         }
         if self.options.backlash.is_some() {
             // The motors turn with their wheels, each in the middle of its gap.
             let v = self.rim_speeds(&x, self.contact_mode(&x));
-            x.fixed_rows_mut::<3>(12).copy_from(&v);
+            x.fixed_rows_mut::<3>(MOTOR_SPEED).copy_from(&v);
         }
         x
     }
@@ -746,8 +780,8 @@ impl Plant for WheelsPlant {
     ) -> WheelsState {
         let acc = self.body_acceleration(t, x, mode, u);
         let vb_dot = acc.body;
-        let (s, c) = x[2].sin_cos();
-        let w = x[5];
+        let (s, c) = x[THETA].sin_cos();
+        let w = x[THETA_DOT];
         let p = self.model.params();
         let mut dx = WheelsState::zeros();
         let v = self.mode_rim_speeds(x, mode);
@@ -755,34 +789,35 @@ impl Plant for WheelsPlant {
         if let Some(la) = self.options.armature_inductance {
             let ra = p.motor.armature_resistance;
             for i in 0..3 {
-                dx[9 + i] = (u[i] - ra * x[9 + i] - self.emf_per_speed * driven[i]) / la;
+                dx[CURRENT + i] =
+                    (u[i] - ra * x[CURRENT + i] - self.emf_per_speed * driven[i]) / la;
             }
         }
         if self.options.backlash.is_some() {
             for i in 0..3 {
-                dx[12 + i] = acc.motor[i];
-                dx[15 + i] = driven[i] - v[i];
+                dx[MOTOR_SPEED + i] = acc.motor[i];
+                dx[GAP + i] = driven[i] - v[i];
             }
         }
         // q'' = R V' + theta' [-y', x', 0]  (derivative of eq. 2)
-        dx[0] = x[3];
-        dx[1] = x[4];
-        dx[2] = w;
-        dx[3] = c * vb_dot.x - s * vb_dot.y - w * x[4];
-        dx[4] = s * vb_dot.x + c * vb_dot.y + w * x[3];
-        dx[5] = vb_dot.z;
+        dx[POSE] = x[VELOCITY];
+        dx[POSE + 1] = x[VELOCITY + 1];
+        dx[THETA] = w;
+        dx[VELOCITY] = c * vb_dot.x - s * vb_dot.y - w * x[VELOCITY + 1];
+        dx[VELOCITY + 1] = s * vb_dot.x + c * vb_dot.y + w * x[VELOCITY];
+        dx[THETA_DOT] = vb_dot.z;
         let r = p.wheel_radius;
         for i in 0..3 {
-            dx[6 + i] = v[i] / r;
+            dx[WHEEL_ANGLE + i] = v[i] / r;
         }
         dx
     }
 
     fn pose(&self, x: &WheelsState) -> Vector3<f64> {
-        x.fixed_rows::<3>(0).into_owned()
+        x.fixed_rows::<3>(POSE).into_owned()
     }
     fn velocity(&self, x: &WheelsState) -> Vector3<f64> {
-        x.fixed_rows::<3>(3).into_owned()
+        x.fixed_rows::<3>(VELOCITY).into_owned()
     }
     fn acceleration(
         &self,
@@ -792,7 +827,7 @@ impl Plant for WheelsPlant {
         u: &Vector3<f64>,
     ) -> Vector3<f64> {
         self.derivative(t, x, mode, u)
-            .fixed_rows::<3>(3)
+            .fixed_rows::<3>(VELOCITY)
             .into_owned()
     }
 }
