@@ -9,6 +9,7 @@ mod out;
 mod outdir;
 mod plots;
 mod ranges;
+mod run_plots;
 mod sweep_cmd;
 mod sweep_plots;
 

@@ -2,7 +2,7 @@
 //! output-directory policy of [`crate::outdir`].
 
 use crate::outdir::OutDir;
-use crate::{plots, Failure};
+use crate::{run_plots, Failure};
 use omnipbc_sim::report::{self, Run};
 use omnipbc_sim::scenario::Scenario;
 use omnipbc_sim::text::{quoted, quoted_path};
@@ -28,7 +28,7 @@ pub(crate) fn write_files(dir: &Path, run: &Run, plot: bool) -> Result<(), Strin
         serde_json::to_string_pretty(&run.metrics()).map_err(|e| format!("metrics.json: {e}"))?;
     fs::write(&json_path, doc + "\n").map_err(|e| format!("{}: {e}", json_path.display()))?;
     if plot {
-        if let Err(e) = plots::write_all(dir, run) {
+        if let Err(e) = run_plots::write_all(dir, run) {
             if run.failure.is_none() {
                 return Err(format!("{e:#}"));
             }

@@ -4,7 +4,6 @@
 //! is written down in [`sim`].
 
 pub mod analysis;
-pub mod checks;
 pub mod compare;
 pub mod controllers;
 pub mod hardware;
@@ -16,6 +15,7 @@ pub mod plant;
 pub mod report;
 pub mod rng;
 pub mod scenario;
+pub use scenario::checks;
 pub mod sim;
 pub mod stability;
 pub mod sweep;

@@ -143,3 +143,15 @@ pub fn stability_check(samples: &[LyapunovSample]) -> Option<StabilityCheck> {
         identity_holds: rel <= ROUND_OFF_RELATIVE,
     })
 }
+
+/// The tracking metrics over one `[metrics] windows` entry `[start, end]` (s).
+#[derive(Clone, Debug, Serialize)]
+pub struct WindowMetrics {
+    /// s.
+    pub start: f64,
+    /// s.
+    pub end: f64,
+    /// The metrics over the window.
+    #[serde(flatten)]
+    pub metrics: ErrorMetrics,
+}

@@ -1,6 +1,7 @@
 //! Building a run from a scenario, and writing its CSV and JSON.
 
 use crate::hardware::{Driver, MeasurementSpec};
+pub use crate::metrics::WindowMetrics;
 use crate::metrics::{self, ErrorMetrics, LyapunovSample, StabilityCheck};
 use crate::noise::NoisySensor;
 use crate::odometry::{Odometry, WheelsSensor};
@@ -159,14 +160,6 @@ pub struct MetricsDoc {
     /// that estimate from the true pose; absent when the controller reads the true pose.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub estimate: Option<EstimateDoc>,
-}
-
-#[derive(Clone, Debug, Serialize)]
-pub struct WindowMetrics {
-    pub start: f64,
-    pub end: f64,
-    #[serde(flatten)]
-    pub metrics: ErrorMetrics,
 }
 
 #[derive(Clone, Debug, Serialize)]

@@ -1,9 +1,9 @@
 //! The outputs of wheels runs beyond the contract: the contact log (radius of each wheel at
 //! every row, switch times per wheel) and the metrics against the odometry estimate.
 
+use crate::metrics::WindowMetrics;
 use crate::metrics::{self, wrap_angle, ErrorMetrics};
 use crate::plant::Plant;
-use crate::report::WindowMetrics;
 use crate::sim::{Event, Record};
 use crate::wheels::{Contact, WheelsMode, WheelsPlant};
 use nalgebra::Vector3;

@@ -3,9 +3,9 @@
 #![allow(clippy::unwrap_used)] // in tests a failed unwrap is a failed test
 
 use super::*;
-use crate::checks;
 use crate::compare;
 use crate::report;
+use crate::scenario::checks;
 use crate::scenario::Scenario;
 use omnipbc_core::model::axis_poles;
 

@@ -9,6 +9,8 @@ use serde::{Deserialize, Deserializer};
 use std::collections::BTreeMap;
 use std::fmt;
 
+pub mod checks;
+mod hardware;
 pub mod kinds;
 pub use crate::noise::SensorSpec;
 pub use kinds::adaptive::DEFAULT_BIAS_LIMIT;
@@ -79,9 +81,9 @@ struct RawScenario {
     #[serde(default)]
     metrics: RawMetrics,
     #[serde(default)]
-    driver: crate::hardware::RawDriver,
+    driver: hardware::RawDriver,
     #[serde(default)]
-    measurement: crate::hardware::RawMeasurement,
+    measurement: hardware::RawMeasurement,
     #[serde(default)]
     sensor: RawSensor,
     /// `[compare.<kind>]`: gains for `omnipbc compare`.
@@ -166,9 +168,9 @@ struct RawPlant {
     rtol: Option<f64>,
     atol: Option<f64>,
     max_step: Option<f64>,
-    disturbance: Option<crate::hardware::RawDisturbance>,
-    friction: Option<crate::hardware::RawFriction>,
-    backlash: Option<crate::hardware::RawBacklash>,
+    disturbance: Option<hardware::RawDisturbance>,
+    friction: Option<hardware::RawFriction>,
+    backlash: Option<hardware::RawBacklash>,
     /// `[plant.true]`: the true plant's parameters where they differ from `[robot]`.
     #[serde(rename = "true")]
     truth: Option<RawRobotOverride>,
@@ -973,7 +975,7 @@ fn validate(raw: RawScenario, ctx: &Ctx<'_>) -> Result<(Scenario, Vec<Warning>),
             }
             PlantModel::Nominal
         }
-        "wheels" => crate::hardware::wheels_model(
+        "wheels" => hardware::wheels_model(
             ctx,
             // The simulated wheels switch between the TRUE plant's radii ([plant.true] if
             // it gives them); the controller keeps the nominal L_0.
@@ -1027,7 +1029,7 @@ fn validate(raw: RawScenario, ctx: &Ctx<'_>) -> Result<(Scenario, Vec<Warning>),
                     "a step that divides the sample time a whole number of times",
                 ));
             }
-            crate::hardware::check_stiff_step(ctx, &model, step, &robot)?;
+            hardware::check_stiff_step(ctx, &model, step, &robot)?;
             Integrator::Rk4 { step }
         }
         "dopri5" => {
@@ -1104,8 +1106,8 @@ fn validate(raw: RawScenario, ctx: &Ctx<'_>) -> Result<(Scenario, Vec<Warning>),
         }
     }
 
-    let driver = crate::hardware::driver(ctx, &raw.driver, voltage_limit)?;
-    let measurement = crate::hardware::measurement(ctx, &raw.measurement, &model, timing)?;
+    let driver = hardware::driver(ctx, &raw.driver, voltage_limit)?;
+    let measurement = hardware::measurement(ctx, &raw.measurement, &model, timing)?;
     if sensor.is_noisy() && !matches!(measurement, crate::hardware::MeasurementSpec::Ideal) {
         return Err(ctx.invalid(
             "sensor",
@@ -1114,10 +1116,10 @@ fn validate(raw: RawScenario, ctx: &Ctx<'_>) -> Result<(Scenario, Vec<Warning>),
         ));
     }
 
-    let invalid = |i: crate::checks::Issue| ctx.invalid(&i.key, i.found, i.expected);
-    let nominal = crate::checks::derived_model(&robot, "robot").map_err(invalid)?;
+    let invalid = |i: checks::Issue| ctx.invalid(&i.key, i.found, i.expected);
+    let nominal = checks::derived_model(&robot, "robot").map_err(invalid)?;
     let plant_model = match &true_robot {
-        Some(p) => crate::checks::derived_model(p, "plant.true").map_err(invalid)?,
+        Some(p) => checks::derived_model(p, "plant.true").map_err(invalid)?,
         None => nominal,
     };
     let scenario = Scenario {
@@ -1139,8 +1141,7 @@ fn validate(raw: RawScenario, ctx: &Ctx<'_>) -> Result<(Scenario, Vec<Warning>),
         model: nominal,
         plant_model,
     };
-    warnings.extend(
-        crate::checks::check(&scenario).map_err(|i| ctx.invalid(&i.key, i.found, i.expected))?,
-    );
+    warnings
+        .extend(checks::check(&scenario).map_err(|i| ctx.invalid(&i.key, i.found, i.expected))?);
     Ok((scenario, warnings))
 }

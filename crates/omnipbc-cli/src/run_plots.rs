@@ -1,0 +1,243 @@
+//! The figures of one run (`trajectory`, `errors`, `voltages`, `energy`), each written as
+//! PNG and SVG with the primitives of [`crate::plots`].
+
+use crate::plots::{
+    err, guarded, line_panel, png_and_svg, range, register_font, Drawing, Series, COLORS, GREY,
+    LIGHT,
+};
+use anyhow::Result;
+use omnipbc_sim::metrics::tracking_error;
+use omnipbc_sim::report::Run;
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use std::path::Path;
+
+fn trajectory<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, run: &Run) -> Result<()> {
+    root.fill(&WHITE).map_err(err)?;
+    let rec = &run.records;
+    let xs = rec.iter().flat_map(|r| [r.q.x, r.reference.q.x]);
+    let ys = rec.iter().flat_map(|r| [r.q.y, r.reference.q.y]);
+    let (mut x0, mut x1) = range(xs);
+    let (mut y0, mut y1) = range(ys);
+    // Equal scales on both axes.
+    let half = 0.5 * (x1 - x0).max(y1 - y0);
+    let (cx, cy) = (0.5 * (x0 + x1), 0.5 * (y0 + y1));
+    (x0, x1, y0, y1) = (cx - half, cx + half, cy - half, cy + half);
+    let mut chart = ChartBuilder::on(root)
+        .caption(
+            format!("{}: path in the plane", run.scenario.name),
+            ("sans-serif", 22),
+        )
+        .margin(16)
+        .x_label_area_size(45)
+        .y_label_area_size(65)
+        .build_cartesian_2d(x0..x1, y0..y1)
+        .map_err(err)?;
+    chart
+        .configure_mesh()
+        .x_desc("x [m]")
+        .y_desc("y [m]")
+        .label_style(("sans-serif", 15))
+        .axis_desc_style(("sans-serif", 17))
+        .light_line_style(RGBColor(235, 235, 235))
+        .draw()
+        .map_err(err)?;
+    chart
+        .draw_series(LineSeries::new(
+            rec.iter().map(|r| (r.reference.q.x, r.reference.q.y)),
+            GREY.stroke_width(4),
+        ))
+        .map_err(err)?
+        .label("desired")
+        .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], GREY.stroke_width(4)));
+    chart
+        .draw_series(LineSeries::new(
+            rec.iter().map(|r| (r.q.x, r.q.y)),
+            COLORS[0].stroke_width(2),
+        ))
+        .map_err(err)?
+        .label("actual")
+        .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], COLORS[0].stroke_width(2)));
+    if let Some(first) = rec.first() {
+        chart
+            .draw_series([Circle::new((first.q.x, first.q.y), 5, COLORS[2].filled())])
+            .map_err(err)?
+            .label("start")
+            .legend(|(x, y)| Circle::new((x + 10, y), 5, COLORS[2].filled()));
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperRight)
+        .label_font(("sans-serif", 15))
+        .background_style(WHITE.mix(0.85))
+        .border_style(GREY)
+        .draw()
+        .map_err(err)?;
+    Ok(())
+}
+
+fn window_marks(run: &Run) -> Vec<f64> {
+    let mut m: Vec<f64> = run
+        .scenario
+        .windows
+        .iter()
+        .flat_map(|w| [w[0], w[1]])
+        .collect();
+    m.sort_by(f64::total_cmp);
+    m.dedup();
+    m
+}
+
+/// True for runs of the wheels plant with the switched contact: their error figure gets a
+/// contact-radius panel.
+fn switched(run: &Run) -> bool {
+    run.contact.as_ref().is_some_and(|c| c.switched)
+}
+
+/// The contact radius of each wheel as a staircase over the rows, mm.
+fn contact_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, run: &Run) -> Result<()> {
+    let Some(log) = &run.contact else {
+        return Ok(());
+    };
+    let rec = &run.records;
+    let series: Vec<Series<'_>> = (0..3)
+        .map(|i| {
+            let mut pts = Vec::with_capacity(2 * rec.len());
+            for (k, r) in rec.iter().enumerate() {
+                let l = 1e3 * log.radii[k][i];
+                pts.push((r.t, l));
+                if let Some(next) = rec.get(k + 1) {
+                    pts.push((next.t, l));
+                }
+            }
+            (["L1", "L2", "L3"][i], COLORS[i], pts)
+        })
+        .collect();
+    line_panel(
+        area,
+        "Contact radius of each wheel (switched contact)",
+        "t [s]",
+        "L_i [mm]",
+        &series,
+        &window_marks(run),
+    )
+}
+
+fn errors<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, run: &Run) -> Result<()> {
+    root.fill(&WHITE).map_err(err)?;
+    let panels = root.split_evenly((if switched(run) { 3 } else { 2 }, 1));
+    if switched(run) {
+        contact_panel(&panels[2], run)?;
+    }
+    let e: Vec<(f64, nalgebra::Vector3<f64>)> = run
+        .records
+        .iter()
+        .map(|r| (r.t, tracking_error(r)))
+        .collect();
+    // With odometry, also the error the controller saw (q_hat - q_d), as the paper plots it.
+    let estimated = run.records.iter().any(|r| r.measurement.q != r.q);
+    let e_hat: Vec<(f64, nalgebra::Vector3<f64>)> = run
+        .records
+        .iter()
+        .map(|r| {
+            let seen = omnipbc_sim::Record {
+                q: r.measurement.q,
+                ..*r
+            };
+            (r.t, tracking_error(&seen))
+        })
+        .collect();
+    let pick = |v: &[(f64, nalgebra::Vector3<f64>)], i: usize| -> Vec<(f64, f64)> {
+        v.iter().map(|(t, e)| (*t, 1e3 * e[i])).collect()
+    };
+    let marks = window_marks(run);
+    let mut translation = vec![
+        ("e_x", COLORS[0], pick(&e, 0)),
+        ("e_y", COLORS[1], pick(&e, 1)),
+    ];
+    let mut heading = vec![("e_theta", COLORS[2], pick(&e, 2))];
+    if estimated {
+        translation.push(("e_x (estimate)", LIGHT[0], pick(&e_hat, 0)));
+        translation.push(("e_y (estimate)", LIGHT[1], pick(&e_hat, 1)));
+        heading.push(("e_theta (estimate)", LIGHT[2], pick(&e_hat, 2)));
+    }
+    line_panel(
+        &panels[0],
+        "Translation error e = q - q_d",
+        "t [s]",
+        "error [mm]",
+        &translation,
+        &marks,
+    )?;
+    line_panel(
+        &panels[1],
+        "Heading error",
+        "t [s]",
+        "e_theta [mrad]",
+        &heading,
+        &marks,
+    )
+}
+
+fn voltages<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, run: &Run) -> Result<()> {
+    root.fill(&WHITE).map_err(err)?;
+    let s: Vec<Series<'_>> = (0..3)
+        .map(|i| {
+            (
+                ["u1", "u2", "u3"][i],
+                COLORS[i],
+                run.records.iter().map(|r| (r.t, r.u[i])).collect(),
+            )
+        })
+        .collect();
+    line_panel(
+        root,
+        "Motor voltages (applied)",
+        "t [s]",
+        "u [V]",
+        &s,
+        &window_marks(run),
+    )
+}
+
+#[derive(Clone, Copy)]
+enum Figure {
+    Trajectory,
+    Errors,
+    Voltages,
+    Energy,
+}
+
+fn draw<DB: DrawingBackend>(fig: Figure, root: &DrawingArea<DB, Shift>, run: &Run) -> Result<()> {
+    match fig {
+        Figure::Trajectory => trajectory(root, run),
+        Figure::Errors => errors(root, run),
+        Figure::Voltages => voltages(root, run),
+        Figure::Energy => crate::energy_plot::energy(root, run, &window_marks(run)),
+    }
+}
+
+struct RunFigure<'a>(Figure, &'a Run);
+
+impl Drawing for RunFigure<'_> {
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<()> {
+        draw(self.0, root, self.1)
+    }
+}
+
+fn both(dir: &Path, name: &str, size: (u32, u32), run: &Run, fig: Figure) -> Result<()> {
+    png_and_svg(dir, name, size, &RunFigure(fig, run))
+}
+
+/// Writes `trajectory`, `errors`, `voltages` and `energy` as PNG and SVG into `dir`.
+pub fn write_all(dir: &Path, run: &Run) -> Result<()> {
+    guarded("the run", || {
+        register_font()?;
+        both(dir, "trajectory", (800, 800), run, Figure::Trajectory)?;
+        let errors_height = if switched(run) { 1200 } else { 800 };
+        both(dir, "errors", (1000, errors_height), run, Figure::Errors)?;
+        both(dir, "voltages", (1000, 500), run, Figure::Voltages)?;
+        both(dir, "energy", (1000, 1050), run, Figure::Energy)?;
+        Ok(())
+    })
+}
