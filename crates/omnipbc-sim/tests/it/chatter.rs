@@ -340,7 +340,11 @@ proptest! {
                     "component {k}: held {} vs Filippov {}", held[k], filippov[k]);
             }
         }
-        prop_assert!((p.pinned_radius(&x, 2) - l_eff).abs() <= 1e-15);
+        // L_eff = -t_3 / theta': the rim speed t_3 carries the round-off of the frame change
+        // (a few eps |v_b|), which the division by theta' amplifies.
+        let bound = 8.0 * f64::EPSILON * (vb.abs().sum() / w.abs() + l_eff.abs());
+        prop_assert!((p.pinned_radius(&x, 2) - l_eff).abs() <= bound,
+            "{} vs {l_eff} (bound {bound})", p.pinned_radius(&x, 2));
     }
 
     /// A held wheel without backlash: its rim speed is 0, its rotor does not turn (no
