@@ -4,6 +4,7 @@
 mod analyze_cmd;
 mod compare;
 mod energy_plot;
+mod export_c;
 mod model_cmd;
 mod out;
 mod outdir;
@@ -97,6 +98,24 @@ enum Command {
         #[arg(long)]
         no_plots: bool,
     },
+    /// Write the scenario's passivity controller (eq. 11) as portable C99 (header and source,
+    /// the robot's constants folded in) into DIR (docs/embedded.md).
+    ExportC {
+        /// The scenario file (TOML).
+        file: PathBuf,
+        /// The output directory (created; must not exist or be empty unless --force).
+        #[arg(long)]
+        out: PathBuf,
+        /// Replace an existing non-empty output directory (only an earlier omnipbc output).
+        #[arg(long)]
+        force: bool,
+        /// `float` arithmetic (the default: single-precision FPUs such as the Cortex-M4F).
+        #[arg(long, conflicts_with = "double")]
+        float: bool,
+        /// `double` arithmetic.
+        #[arg(long)]
+        double: bool,
+    },
 }
 
 /// A failure and the exit status it maps to.
@@ -137,6 +156,22 @@ fn main() -> ExitCode {
             force,
             no_plots,
         } => compare::compare(&file, &controllers, &out, force, !no_plots),
+        Command::ExportC {
+            file,
+            out,
+            force,
+            float: _,
+            double,
+        } => export_c::export_c(
+            &file,
+            &out,
+            force,
+            if double {
+                export_c::Precision::Double
+            } else {
+                export_c::Precision::Float
+            },
+        ),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
