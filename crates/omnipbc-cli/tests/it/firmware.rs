@@ -483,3 +483,19 @@ fn firmware_matches_the_host_controller_under_qemu() {
         "the firmware's voltages do not track as the host's: {e_fw} vs {e_host} m, drift {drift}"
     );
 }
+
+/// The f32 bound is tight enough to catch a firmware that is one sample behind: the host's
+/// own voltages, delayed by one sample, leave it.
+#[test]
+fn the_f32_bound_rejects_a_one_sample_delay() {
+    let r = record();
+    let bound = f32_bound(&r);
+    let worst = (1..r.records.len())
+        .map(|k| (r.records[k - 1].command.u - r.records[k].command.u).amax() / bound[k])
+        .fold(0.0f64, f64::max);
+    assert!(
+        worst > 1.0,
+        "a one-sample delay stays within the bound (ratio {worst})"
+    );
+    println!("a one-sample delay exceeds the f32 bound by up to {worst:.1} times");
+}
