@@ -29,7 +29,12 @@ pub enum ContactRadius<T> {
     Single(T),
     /// A MY wheel-II: an inner and an outer contact radius `D_in`, `D_out`; the model uses
     /// their mean `L_0 = (D_in + D_out) / 2`.
-    Dual { inner: T, outer: T },
+    Dual {
+        /// `D_in`, m: the inner contact radius.
+        inner: T,
+        /// `D_out`, m: the outer contact radius.
+        outer: T,
+    },
 }
 
 impl<T: Real> ContactRadius<T> {
@@ -78,11 +83,26 @@ pub struct RobotParams<T> {
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum ParamError {
     /// Must be a finite number greater than zero.
-    NotPositive { name: &'static str, value: f64 },
+    NotPositive {
+        /// The parameter's scenario key.
+        name: &'static str,
+        /// The value found.
+        value: f64,
+    },
     /// Must be a finite number greater than or equal to zero.
-    Negative { name: &'static str, value: f64 },
+    Negative {
+        /// The parameter's scenario key.
+        name: &'static str,
+        /// The value found.
+        value: f64,
+    },
     /// `contact_radius_inner` must not exceed `contact_radius_outer`.
-    InnerAboveOuter { inner: f64, outer: f64 },
+    InnerAboveOuter {
+        /// `contact_radius_inner`, m.
+        inner: f64,
+        /// `contact_radius_outer`, m.
+        outer: f64,
+    },
 }
 
 impl fmt::Display for ParamError {

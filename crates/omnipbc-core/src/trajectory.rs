@@ -8,8 +8,11 @@ use nalgebra::Vector3;
 /// One sample of the reference: `q_d`, `q_d'`, `q_d''` in the world frame.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct RefSample<T: Real> {
+    /// `q_d = [x, y, theta]`: m, m, rad.
     pub q: Vector3<T>,
+    /// `q_d'`: m/s, m/s, rad/s.
     pub q_dot: Vector3<T>,
+    /// `q_d''`: m/s^2, m/s^2, rad/s^2 (0 at a velocity jump).
     pub q_ddot: Vector3<T>,
 }
 
@@ -38,32 +41,58 @@ impl<T: Real, R: Trajectory<T> + ?Sized> Trajectory<T> for &R {
 pub enum Path<T> {
     /// `x = cx + radius cos(2 pi t / period + phase)`, `y = cy + radius sin(..)`.
     Circle {
+        /// m.
         radius: T,
+        /// s, one revolution.
         period: T,
+        /// `[cx, cy]`, m.
         center: [T; 2],
+        /// rad, the angle at t = 0.
         phase: T,
     },
     /// `x = cx + a sin(2 pi t / T)`, `y = cy + (a/2) sin(4 pi t / T)`.
-    Lemniscate { size: T, period: T, center: [T; 2] },
+    Lemniscate {
+        /// `a`, m: the amplitude along x.
+        size: T,
+        /// `T`, s: one pass of the figure eight.
+        period: T,
+        /// `[cx, cy]`, m.
+        center: [T; 2],
+    },
     /// `p = start + velocity t`.
-    Line { start: [T; 2], velocity: [T; 2] },
+    Line {
+        /// `[x, y]` at t = 0, m.
+        start: [T; 2],
+        /// `[x', y']`, m/s.
+        velocity: [T; 2],
+    },
     /// A fixed pose (regulation, Remark 4); overrides the heading.
-    Hold { pose: [T; 3] },
+    Hold {
+        /// `[x, y, theta]`: m, m, rad.
+        pose: [T; 3],
+    },
 }
 
 /// The heading law `theta_d(t)`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Heading<T> {
     /// `theta_d = value`.
-    Constant { value: T },
+    Constant {
+        /// rad.
+        value: T,
+    },
     /// `theta_d = initial + rate max(0, t - start)` (the paper: start 10 s, rate 0.32 rad/s).
     /// With `smoothing = T_s > 0` the rate rises from 0 to `rate` over `[start, start + T_s]`
     /// along `3 s^2 - 2 s^3` (s = (t - start) / T_s), so that `theta_d` is twice continuously
     /// differentiable, and afterwards `theta_d = initial + rate (t - start - T_s / 2)`.
     Ramp {
+        /// s, when the ramp begins.
         start: T,
+        /// rad/s, the final rate.
         rate: T,
+        /// rad, `theta_d` up to `start`.
         initial: T,
+        /// `T_s`, s (0: the rate steps at `start`).
         smoothing: T,
     },
 }
@@ -71,7 +100,9 @@ pub enum Heading<T> {
 /// A path and a heading: the full reference `q_d(t)`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Reference<T> {
+    /// The path of the centre, `x_d(t)`, `y_d(t)`.
     pub path: Path<T>,
+    /// The heading `theta_d(t)` (ignored with [`Path::Hold`]).
     pub heading: Heading<T>,
 }
 

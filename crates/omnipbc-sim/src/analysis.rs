@@ -32,15 +32,20 @@ pub struct LinearEquivalent {
 ///   exact one-sample map's spectral radius.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct AxisLoop {
+    /// The coefficient of `e''` in the continuous-time loop.
     pub m: f64,
+    /// The coefficient of `e'` in the continuous-time loop.
     pub c: f64,
+    /// The coefficient of `e` in the continuous-time loop.
     pub k: f64,
     /// diag entries of eq. (5)'s `M` and `D` for this axis.
     pub plant_m: f64,
+    /// diag entry of eq. (5)'s `D` for this axis.
     pub plant_d: f64,
     /// The held command's gains on `e_k` and `e'_k`, in eq. (5)'s units (V/m, V s/m; V/rad,
     /// V s/rad on theta).
     pub held_kp: f64,
+    /// The held command's gain on `e'_k` (V s/m; V s/rad on theta).
     pub held_kd: f64,
 }
 
@@ -176,10 +181,18 @@ pub enum Verdict {
     /// The robot's own damping `D` meets the target with the given `K_p`: no injection.
     Enough,
     /// Inject `kd` (>= 0); with it the target is met exactly.
-    Inject { kd: f64 },
+    Inject {
+        /// `K_d` to inject (V s/m; V s/rad on theta).
+        kd: f64,
+    },
     /// No `K_d >= 0` meets the target with this `K_p`; `kp` and `kd` meet it (the smallest
     /// `K_p` that does, with the `K_d` it then needs, possibly 0).
-    RaiseKp { kp: f64, kd: f64 },
+    RaiseKp {
+        /// The smallest `K_p` that meets the target.
+        kp: f64,
+        /// The `K_d` that `kp` then needs (possibly 0).
+        kd: f64,
+    },
 }
 
 /// One axis of the design sheet.
@@ -187,18 +200,25 @@ pub enum Verdict {
 pub struct AxisDesign {
     /// diag entries of M, D (eq. 5), and the gains.
     pub m: f64,
+    /// diag entry of eq. (5)'s `D`.
     pub d: f64,
+    /// The scenario's `K_p` on this axis.
     pub kp: f64,
+    /// The scenario's `K_d` on this axis.
     pub kd: f64,
     /// Poles with the scenario's `K_d` and their 2 % settling time.
     pub poles: AxisPoles<f64>,
+    /// 2 % settling time of `poles`, s.
     pub settling_time_s: f64,
     /// Poles with `K_d = 0` (the robot's own damping only).
     pub poles_own: AxisPoles<f64>,
+    /// 2 % settling time of `poles_own`, s.
     pub settling_time_own_s: f64,
+    /// The recommendation for this axis.
     pub verdict: Verdict,
     /// Poles and settling time after the recommended change.
     pub poles_designed: AxisPoles<f64>,
+    /// 2 % settling time of `poles_designed`, s.
     pub settling_time_designed_s: f64,
 }
 
@@ -317,15 +337,19 @@ pub fn with_back_emf(p: &RobotParams<f64>, back_emf: BackEmf<f64>) -> RobotParam
 /// radius `r`, energy shaping only (`K_d = 0`).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct DampingPoint {
+    /// `n`, the gear reduction ratio.
     pub gear_ratio: f64,
+    /// `r`, m.
     pub wheel_radius_m: f64,
     /// diag(D), eq. (5) / Remark 1.
     pub d: [f64; 3],
     /// The viscous-friction part of diag(D) (the rest is back-EMF).
     pub d_viscous: [f64; 3],
+    /// `zeta_i` per axis with `K_d = 0`.
     pub damping_ratio: [f64; 3],
     /// The slow pole's real part, 1/s (a real pole when `zeta >= 1`).
     pub slow_pole: [f64; 3],
+    /// 2 % settling time per axis, s.
     pub settling_time_s: [f64; 3],
     /// `zeta_i >= target` on every axis: energy shaping alone is enough.
     pub enough: bool,

@@ -110,13 +110,21 @@ pub fn with_controller(s: &Scenario, spec: ControllerSpec) -> Scenario {
 /// One row of the comparison table.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct CompareRow {
+    /// The controller kind (`kind` in the scenario).
     pub controller: &'static str,
+    /// s, the window's start.
     pub start: f64,
+    /// s, the window's end.
     pub end: f64,
+    /// max of `hypot(e_x, e_y)` over the window, m.
     pub max_translation_error_m: f64,
+    /// RMS of `hypot(e_x, e_y)` over the window, m.
     pub rms_translation_error_m: f64,
+    /// max of `|e_theta|` (wrapped) over the window, rad.
     pub max_heading_error_rad: f64,
+    /// RMS of `e_theta` (wrapped) over the window, rad.
     pub rms_heading_error_rad: f64,
+    /// max of `|u_i|` over the window and the three wheels, V.
     pub max_abs_voltage_v: f64,
     /// `integral of u^T u dt` over the window, V^2 s.
     pub control_effort_v2s: f64,

@@ -12,11 +12,17 @@ use omnipbc_core::{
 #[allow(clippy::large_enum_variant)]
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum AnyController {
+    /// Eq. (11): kinds `passivity` and `pd-plus`.
     EnergyShaping(EnergyShaping<f64>),
+    /// Computed torque (feedback linearisation): kind `computed-torque`.
     ComputedTorque(ComputedTorque<f64>),
+    /// Remark 4, `u = -B^-1 K_p e`: kind `p-regulator`.
     PRegulator(PRegulator<f64>),
+    /// Kinematic control with a per-wheel PI voltage loop: kind `kinematic`.
     Kinematic(Kinematic<f64>),
+    /// Eq. (11) with the measured per-wheel contact radii: kind `contact-aware`.
     ContactAware(ContactAware<f64>),
+    /// Eq. (11) minus an adaptive per-wheel voltage bias: kind `adaptive`.
     Adaptive(AdaptiveBias<f64>),
 }
 

@@ -27,6 +27,7 @@ pub struct EncoderSpec {
     pub quadrature: bool,
     /// Standard deviation of the edge position noise, in counts (0: none).
     pub noise_counts: f64,
+    /// Seed of the edge-noise generator.
     pub seed: u64,
 }
 
@@ -46,7 +47,10 @@ pub enum MeasurementSpec {
     Ideal,
     /// Pose integrated from the wheel angles by Euler's method at the sample time with `L_0`;
     /// the wheel angles from encoders, or exact when `encoder` is `None`.
-    Odometry { encoder: Option<EncoderSpec> },
+    Odometry {
+        /// The encoders; `None` = exact wheel angles.
+        encoder: Option<EncoderSpec>,
+    },
 }
 
 /// The driver as an [`Actuator`].
@@ -61,6 +65,8 @@ pub struct Driver {
 }
 
 impl Driver {
+    /// The driver for the scenario's `voltage_limit` (V) and `[driver]` table: PWM step
+    /// `limit / pwm_levels` when both are given.
     pub fn new(voltage_limit: Option<f64>, spec: &DriverSpec) -> Self {
         Driver {
             limit: voltage_limit,

@@ -3,6 +3,8 @@
 //! Plants, integrators, the sampled-data loop, scenario files and metrics. The loop's order
 //! is written down in [`sim`].
 
+#![warn(missing_docs)]
+
 pub mod analysis;
 pub mod compare;
 pub mod controllers;

@@ -25,12 +25,19 @@ pub fn tracking_error(r: &Record) -> Vector3<f64> {
 /// The contract's metrics over a set of samples.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct ErrorMetrics {
+    /// max of `hypot(e_x, e_y)` over the samples, m.
     pub max_translation_error_m: f64,
+    /// RMS of `hypot(e_x, e_y)` over the samples, m.
     pub rms_translation_error_m: f64,
+    /// max of `|e_theta|` over the samples, rad.
     pub max_heading_error_rad: f64,
+    /// RMS of `e_theta` over the samples, rad.
     pub rms_heading_error_rad: f64,
+    /// `hypot(e_x, e_y)` at the last sample, m.
     pub final_translation_error_m: f64,
+    /// `|e_theta|` at the last sample, rad.
     pub final_heading_error_rad: f64,
+    /// max of `|u_i|` over the samples and the three wheels, V.
     pub max_abs_voltage_v: f64,
     /// How many samples the metrics are over.
     pub samples: usize,
@@ -74,8 +81,11 @@ pub fn error_metrics(records: &[Record], start: f64, end: f64) -> Option<ErrorMe
 /// its rate from the definition `e'^T M e'' + e^T K_p e'` with the plant's true `e''`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct LyapunovSample {
+    /// `V = 1/2 e'^T M e' + 1/2 e^T K_p e` (eq. 12).
     pub v: f64,
+    /// `dV/dt` from the identity `-e'^T (D + K_d) e'`.
     pub rate_identity: f64,
+    /// `dV/dt` from the definition `e'^T M e'' + e^T K_p e'`.
     pub rate_direct: f64,
 }
 
@@ -108,7 +118,9 @@ pub fn lyapunov_samples(
 pub struct StabilityCheck {
     /// V at the first and last sample.
     pub lyapunov_initial: f64,
+    /// V at the last sample.
     pub lyapunov_final: f64,
+    /// max of V over the samples.
     pub lyapunov_max: f64,
     /// max |rate_direct - rate_identity| over samples.
     pub rate_residual_max_abs: f64,
@@ -122,6 +134,7 @@ pub struct StabilityCheck {
 /// Relative residual below which eq. (12) is said to hold to round-off.
 pub const ROUND_OFF_RELATIVE: f64 = 1e-9;
 
+/// Summarises eq. (12) along `samples`; `None` if there are none.
 pub fn stability_check(samples: &[LyapunovSample]) -> Option<StabilityCheck> {
     let first = samples.first()?;
     let last = samples.last()?;

@@ -37,6 +37,7 @@ pub struct NoisySensor {
 }
 
 impl NoisySensor {
+    /// The sensor for the `[sensor]` table `spec`, its generator seeded with `spec.seed`.
     pub fn new(spec: SensorSpec) -> Self {
         NoisySensor {
             spec,

@@ -125,9 +125,19 @@ pub enum IntegrationError {
     #[error(
         "step size {h:e} s fell below the minimum at t = {t} s (stiff or non-smooth dynamics)"
     )]
-    StepTooSmall { t: f64, h: f64 },
+    /// The step size fell below the minimum (stiff or non-smooth dynamics).
+    StepTooSmall {
+        /// s, where the integrator stopped.
+        t: f64,
+        /// s, the step size that fell below the minimum.
+        h: f64,
+    },
     #[error("the state became non-finite at t = {t} s")]
-    NonFinite { t: f64 },
+    /// The state became NaN or infinite.
+    NonFinite {
+        /// s, where the integrator stopped.
+        t: f64,
+    },
     #[error(
         "the plant's discrete mode changed {events} times within one sample interval, up to t = {t} s \
          (chattering: the mode switches back and forth at the event tolerance of 1e-12 s, a \
@@ -135,15 +145,24 @@ pub enum IntegrationError {
          not resolve; a smaller plant.step does not help. This is a modelling gap: please \
          report the scenario; other friction, backlash or contact parameters may avoid it)"
     )]
-    Chattering { t: f64, events: usize },
+    /// The plant's mode changed too often within one sample interval (chattering).
+    Chattering {
+        /// s, up to which the mode changes were located.
+        t: f64,
+        /// Mode changes within the interval.
+        events: usize,
+    },
 }
 
 /// Adaptive Dormand-Prince 5(4) with the standard step-size controller. It keeps its last
 /// accepted step size between calls, so consecutive intervals reuse it.
 #[derive(Clone, Copy, Debug)]
 pub struct Dopri5 {
+    /// Relative tolerance.
     pub rtol: f64,
+    /// Absolute tolerance.
     pub atol: f64,
+    /// Largest step, s.
     pub h_max: f64,
     h: f64,
     /// Accepted steps so far.
@@ -153,6 +172,7 @@ pub struct Dopri5 {
 }
 
 impl Dopri5 {
+    /// An integrator with these tolerances; the first step is `min(h_max, 1e-3)` s.
     pub fn new(rtol: f64, atol: f64, h_max: f64) -> Self {
         Dopri5 {
             rtol,

@@ -34,6 +34,8 @@ pub struct Encoders {
 }
 
 impl Encoders {
+    /// Encoders per `spec` on motors behind a gear of ratio `gear_ratio`, the noise seeded with
+    /// `spec.seed`.
     pub fn new(spec: &EncoderSpec, gear_ratio: f64) -> Self {
         Encoders {
             counts_per_rad: spec.counts_per_wheel_revolution(gear_ratio) / core::f64::consts::TAU,
@@ -72,6 +74,8 @@ pub struct Odometry {
 }
 
 impl Odometry {
+    /// Odometry with `model`'s `r`, `L_0` and gear ratio, every `period` s, from `encoder`
+    /// (exact wheel angles when `None`).
     pub fn new(model: &Model<f64>, encoder: Option<&EncoderSpec>, period: f64) -> Self {
         Odometry {
             period,
@@ -124,6 +128,7 @@ impl Sensor<WheelsPlant> for Odometry {
 pub enum WheelsSensor {
     /// The true state, plus the `[sensor]` noise if any.
     Ideal(NoisySensor),
+    /// Euler odometry from the wheel angles ([`Odometry`]).
     Odometry(Odometry),
 }
 

@@ -10,7 +10,9 @@ use omnipbc_core::Model;
 /// continuous state ([`Plant::mode`]), and the simulator locates the instants where it
 /// changes as events, so `derivative` is only ever evaluated with the mode held fixed.
 pub trait Plant {
+    /// The continuous state the integrator advances.
     type State: OdeState;
+    /// The discrete mode (`()` for smooth plants).
     type Mode: Copy + PartialEq + core::fmt::Debug;
 
     /// The state for pose `q0` and world-frame velocity `q_dot0`.
@@ -54,6 +56,7 @@ pub trait Plant {
 /// The paper's nominal model, eq. (5), with state `[q, q']` in the world frame.
 #[derive(Clone, Copy, Debug)]
 pub struct NominalPlant {
+    /// The model whose eq. (5) is integrated.
     pub model: Model<f64>,
 }
 

@@ -19,15 +19,21 @@ use std::io::Write;
 /// A finished (or failed) run of a scenario.
 #[derive(Clone, Debug)]
 pub struct Run {
+    /// The scenario that was run.
     pub scenario: Scenario,
+    /// The model built from the scenario's robot.
     pub model: Model<f64>,
+    /// One row per output time.
     pub records: Vec<Record>,
+    /// Eq. (12) at every row (NaN for a law without eq. (12) gains).
     pub lyapunov: Vec<LyapunovSample>,
     /// The passivity balance of the plant (eq. 9) at every row.
     pub passivity: Vec<PassivitySample>,
     /// Times of mode changes (contact switches).
     pub event_times: Vec<f64>,
+    /// Why the run stopped early; `None` if it completed.
     pub failure: Option<sim::Failure>,
+    /// The work the integrator did.
     pub stats: Stats,
     /// Per-wheel contact radii per record and the switch times (wheels plant).
     pub contact: Option<ContactLog>,
@@ -138,20 +144,30 @@ pub fn run(s: &Scenario) -> Run {
 /// The JSON document `metrics.json`.
 #[derive(Clone, Debug, Serialize)]
 pub struct MetricsDoc {
+    /// The scenario's `name`.
     pub scenario: String,
     #[serde(flatten)]
+    /// The metrics over the whole run (flattened into the top level).
     pub whole: ErrorMetrics,
+    /// The metrics over each of the scenario's windows.
     pub windows: Vec<WindowMetrics>,
+    /// The eq. (12) check; `None` for a law without eq. (12) gains.
     pub stability: Option<StabilityCheck>,
     /// The passivity inequality of the plant (eq. 9), see [`stability`].
     pub passivity: Option<PassivityCheck>,
+    /// The controller kind.
     pub controller: &'static str,
+    /// s; 0 for a continuous controller.
     pub sample_time_s: f64,
+    /// The scenario's duration, s.
     pub duration_s: f64,
     /// False for a partial run.
     pub complete: bool,
+    /// Why the run stopped early, if it did.
     pub failure: Option<FailureDoc>,
+    /// Located mode changes (contact switches).
     pub contact_switches: usize,
+    /// Evaluations of the plant's derivative.
     pub derivative_evaluations: u64,
     /// Per-wheel switch counts and times (wheels plant).
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -163,8 +179,11 @@ pub struct MetricsDoc {
 }
 
 #[derive(Clone, Debug, Serialize)]
+/// `metrics.json` key `failure`: why a run stopped early.
 pub struct FailureDoc {
+    /// s, when the run stopped.
     pub t: f64,
+    /// The reason, as text.
     pub cause: String,
 }
 

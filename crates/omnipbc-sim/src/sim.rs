@@ -144,7 +144,9 @@ impl Timing {
 pub struct SimConfig {
     /// s.
     pub duration: f64,
+    /// When the controller runs and when rows are written.
     pub timing: Timing,
+    /// How the plant is integrated.
     pub integrator: Integrator,
     /// A translation tracking error `hypot(e_x, e_y)` above this (m) counts as divergence and
     /// stops the run (see [`MAX_TRACKING_ERROR_M`]). The error, not the distance from the
@@ -177,12 +179,15 @@ pub const MAX_VELOCITY_ERROR: f64 = 1e3;
 /// One output row.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Record {
+    /// s.
     pub t: f64,
     /// True pose and velocity.
     pub q: Vector3<f64>,
+    /// The true world-frame velocity `q'`.
     pub q_dot: Vector3<f64>,
     /// The true acceleration just after `t` under the applied voltage.
     pub q_ddot: Vector3<f64>,
+    /// The reference at `t`.
     pub reference: RefSample<f64>,
     /// What the controller read.
     pub measurement: Measurement<f64>,
@@ -198,32 +203,44 @@ pub struct Record {
 /// A mode change located inside the run.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Event<M> {
+    /// s, the located instant.
     pub t: f64,
+    /// The mode before `t`.
     pub before: M,
+    /// The mode from `t` on.
     pub after: M,
 }
 
 /// Why a run stopped early.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Failure {
+    /// s, when the run stopped.
     pub t: f64,
+    /// The reason, as text.
     pub cause: String,
 }
 
 /// Counts of the work done.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Stats {
+    /// Evaluations of the plant's derivative.
     pub derivative_evaluations: u64,
+    /// Integrator steps accepted.
     pub accepted_steps: u64,
+    /// Integrator steps rejected (adaptive integrator only).
     pub rejected_steps: u64,
 }
 
 /// Everything a run produced.
 #[derive(Clone, Debug)]
 pub struct Outcome<M> {
+    /// One row per output time from t = 0.
     pub records: Vec<Record>,
+    /// The located mode changes, in time order.
     pub events: Vec<Event<M>>,
+    /// Why the run stopped early; `None` if it ran to the end.
     pub failure: Option<Failure>,
+    /// The work done.
     pub stats: Stats,
 }
 

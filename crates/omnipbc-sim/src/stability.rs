@@ -69,7 +69,9 @@ pub fn passivity_samples(
 pub struct PassivityCheck {
     /// `H_0` at the first and last row, and its change.
     pub storage_initial: f64,
+    /// `H_0` at the last row.
     pub storage_final: f64,
+    /// `H_0(T) - H_0(0)`.
     pub storage_change: f64,
     /// `S(T)`, the energy supplied through `tau = B u`.
     pub supplied_energy: f64,
@@ -85,6 +87,7 @@ pub struct PassivityCheck {
     pub inequality_holds: bool,
 }
 
+/// Summarises the eq. (9) balance along `samples`; `None` if there are none.
 pub fn passivity_check(samples: &[PassivitySample]) -> Option<PassivityCheck> {
     let first = samples.first()?;
     let last = samples.last()?;

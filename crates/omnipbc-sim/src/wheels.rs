@@ -78,9 +78,13 @@ pub enum Contact {
     /// MY wheel-II: wheel `i` at `inner` while `floor((phi_i + phase_i) / switch_angle)` is
     /// even, else at `outer`.
     Switched {
+        /// `D_in`, m.
         inner: f64,
+        /// `D_out`, m.
         outer: f64,
+        /// rad of wheel rotation between contact changes.
         switch_angle: f64,
+        /// rad, per wheel.
         phase: [f64; 3],
     },
 }
@@ -123,8 +127,11 @@ pub struct Backlash {
 pub struct WheelsOptions {
     /// `L_a`, H: makes the armature currents a state.
     pub armature_inductance: Option<f64>,
+    /// An external force and torque on the body.
     pub disturbance: Option<Disturbance>,
+    /// Coulomb friction with stiction at each wheel.
     pub friction: Option<CoulombFriction>,
+    /// Gear backlash at each wheel.
     pub backlash: Option<Backlash>,
 }
 
@@ -143,7 +150,9 @@ pub enum WheelFriction {
 /// The discrete state of the wheels plant: contact radii and friction state per wheel.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 pub struct WheelsMode {
+    /// Which contact radius each wheel is on.
     pub contact: ContactMode,
+    /// The friction state of each wheel.
     pub friction: [WheelFriction; 3],
     /// Backlash: `+1` / `-1` engaged on that side, `0` inside the gap (always 0 without it).
     pub gap: [i8; 3],
@@ -202,6 +211,7 @@ pub struct WheelsPlant {
 }
 
 impl WheelsPlant {
+    /// The plant for `model` with the contact law `contact` and the optional physics `options`.
     pub fn new(model: Model<f64>, contact: Contact, options: WheelsOptions) -> Self {
         let p = *model.params();
         let body = Matrix3::from_diagonal(&Vector3::new(p.mass, p.mass, p.inertia));
@@ -252,12 +262,15 @@ impl WheelsPlant {
         }
     }
 
+    /// The nominal model the plant was built from.
     pub fn model(&self) -> &Model<f64> {
         &self.model
     }
+    /// The contact law.
     pub fn contact(&self) -> Contact {
         self.contact
     }
+    /// The optional physics.
     pub fn options(&self) -> WheelsOptions {
         self.options
     }

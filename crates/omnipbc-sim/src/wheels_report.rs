@@ -29,6 +29,7 @@ pub struct ContactLog {
 /// `metrics.json` key `contact`.
 #[derive(Clone, Debug, Serialize)]
 pub struct ContactDoc {
+    /// `switched` or `average`: the contact law.
     pub model: &'static str,
     /// Switches per wheel.
     pub switch_count: [usize; 3],
@@ -41,6 +42,8 @@ pub struct ContactDoc {
 }
 
 impl ContactLog {
+    /// The contact radii at every record and the switch times from `events`; `q0`, `v0`
+    /// are the run's initial pose and world-frame velocity.
     pub fn new(
         plant: &WheelsPlant,
         q0: &Vector3<f64>,
@@ -84,6 +87,7 @@ impl ContactLog {
         }
     }
 
+    /// The `metrics.json` document.
     pub fn doc(&self) -> ContactDoc {
         ContactDoc {
             model: if self.switched { "switched" } else { "average" },
@@ -100,9 +104,11 @@ impl ContactLog {
 pub struct DriftDoc {
     /// max over samples of hypot(x_hat - x, y_hat - y), m.
     pub max_position_drift_m: f64,
+    /// hypot(x_hat - x, y_hat - y) at the last sample, m.
     pub final_position_drift_m: f64,
     /// max of abs(theta_hat - theta) (wrapped), rad.
     pub max_heading_drift_rad: f64,
+    /// abs(theta_hat - theta) (wrapped) at the last sample, rad.
     pub final_heading_drift_rad: f64,
 }
 
@@ -110,8 +116,11 @@ pub struct DriftDoc {
 #[derive(Clone, Debug, Serialize)]
 pub struct EstimateDoc {
     #[serde(flatten)]
+    /// The metrics over the whole run (flattened into the key's top level).
     pub whole: ErrorMetrics,
+    /// The metrics over each window.
     pub windows: Vec<WindowMetrics>,
+    /// The drift of the estimate.
     pub drift: DriftDoc,
 }
 

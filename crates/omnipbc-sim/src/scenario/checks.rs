@@ -57,8 +57,11 @@ const MAX_VOLTAGE_SAMPLES: usize = 100_000;
 /// A check that refuses the scenario: key path, value found, what is expected.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Issue {
+    /// The key path.
     pub key: String,
+    /// The value found.
     pub found: String,
+    /// What is expected.
     pub expected: String,
 }
 
@@ -151,6 +154,7 @@ pub fn linear_equivalent(
 pub struct Skipped {
     /// The key the check would warn about.
     pub key: &'static str,
+    /// Which check is skipped and why.
     pub message: String,
 }
 

@@ -22,22 +22,34 @@ pub use kinds::{ControllerSpec, Descriptor, Law, RawGains, KINDS};
 #[derive(Debug, thiserror::Error)]
 pub enum ScenarioError {
     #[error("{file}: found a file that cannot be read ({source}), expected a readable scenario file (TOML, UTF-8)")]
+    /// The file cannot be read.
     Io {
+        /// The file name.
         file: String,
         #[source]
+        /// The I/O error.
         source: std::io::Error,
     },
     #[error("{file}: {key}: {message}")]
+    /// The file is not valid TOML.
     Parse {
+        /// The file name.
         file: String,
+        /// The key path, or `(syntax)` at the top level.
         key: String,
+        /// What was found and what was expected.
         message: String,
     },
     #[error("{file}: {key}: found {found}, expected {expected}")]
+    /// A value outside what the contract allows.
     Invalid {
+        /// The file name.
         file: String,
+        /// The key path.
         key: String,
+        /// The value found.
         found: String,
+        /// What is expected.
         expected: String,
     },
 }
@@ -55,7 +67,9 @@ impl ScenarioError {
 /// A physically suspicious but usable value.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Warning {
+    /// The key path.
     pub key: String,
+    /// Why the value is suspicious.
     pub message: String,
 }
 
@@ -308,7 +322,9 @@ pub enum PlantModel {
     Nominal,
     /// The per-wheel first-principles model ([`crate::wheels`]).
     Wheels {
+        /// Where each wheel touches the ground.
         contact: crate::wheels::Contact,
+        /// Inductance, disturbance, friction and backlash, each optional.
         options: crate::wheels::WheelsOptions,
     },
 }
@@ -319,21 +335,28 @@ pub use crate::sim::Integrator;
 /// The plant section.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct PlantSpec {
+    /// Which plant model.
     pub model: PlantModel,
+    /// How it is integrated.
     pub integrator: Integrator,
 }
 
 /// A validated scenario.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Scenario {
+    /// The scenario's `name`.
     pub name: String,
     /// s.
     pub duration: f64,
+    /// Body, wheels and motors (Table 1).
     pub robot: RobotParams<f64>,
     /// V; `None` = unlimited.
     pub voltage_limit: Option<f64>,
+    /// The reference `q_d(t)`.
     pub reference: Reference<f64>,
+    /// The controller law and its timing.
     pub controller: ControllerSpec,
+    /// The plant model and its integrator.
     pub plant: PlantSpec,
     /// The initial pose; `None` = the reference pose at t = 0.
     pub initial_pose: Option<[f64; 3]>,

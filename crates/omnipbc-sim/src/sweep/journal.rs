@@ -74,6 +74,7 @@ pub(super) fn write_atomic(path: &Path, text: &str) -> Result<(), SweepError> {
 pub fn journal_path(dir: &Path) -> PathBuf {
     dir.join("runs.csv")
 }
+/// `results.csv` in the sweep directory `dir`.
 pub fn results_path(dir: &Path) -> PathBuf {
     dir.join("results.csv")
 }

@@ -45,39 +45,74 @@ pub enum SweepError {
     NoAxes,
     /// An axis whose interval is not finite or not ordered.
     #[error("{key}: found {lo}..{hi}, expected finite numbers lo <= hi")]
-    Range { key: String, lo: f64, hi: f64 },
+    Range {
+        /// The swept key.
+        key: String,
+        /// The interval's lower end.
+        lo: f64,
+        /// The interval's upper end.
+        hi: f64,
+    },
     /// A grid axis with no points.
     #[error("{key}: found 0 points, expected at least 1")]
-    NoPoints { key: String },
+    NoPoints {
+        /// The swept key.
+        key: String,
+    },
     /// Too many runs (or none): `counts` are the grid's points per axis, or the sampled
     /// runs; `total` is `None` when their product overflows.
     #[error("found {} runs{}, expected 1 to {MAX_RUNS}", run_count_text(counts, *total), if total.is_none() { format!(", more than a {}-bit count holds", usize::BITS) } else { String::new() })]
     RunCount {
+        /// True for a grid sweep, false for a sampled one.
         grid: bool,
+        /// Grid points per axis, or the sampled runs.
         counts: Vec<usize>,
+        /// Their product; `None` when it overflows.
         total: Option<usize>,
     },
     /// A shard outside `0 <= index < count`.
     #[error("found shard {index}/{count}, expected i/N with 0 <= i < N")]
-    Shard { index: usize, count: usize },
+    Shard {
+        /// The shard index `i`.
+        index: usize,
+        /// The shard count `N`.
+        count: usize,
+    },
     /// The worker pool could not be built.
     #[error("{threads} threads: {message}")]
-    Threads { threads: usize, message: String },
+    Threads {
+        /// The worker threads asked for.
+        threads: usize,
+        /// The pool's error.
+        message: String,
+    },
     /// The directory holds another sweep (base, keys, ranges, seed or shard differ).
     #[error("{}: found a different sweep (other base, keys, ranges, seed or shard), expected the same sweep to resume", dir.display())]
-    DifferentSweep { dir: PathBuf },
+    DifferentSweep {
+        /// The sweep directory.
+        dir: PathBuf,
+    },
     /// A sweep file that does not read as one (`spec.json`, `runs.csv`, `results.csv`).
     #[error("{}{}: found {found}, expected {expected}", path.display(), line.map(|l| format!(": line {l}")).unwrap_or_default())]
     File {
+        /// The file.
         path: PathBuf,
+        /// The line, if the error is on one.
         line: Option<usize>,
+        /// What was found.
         found: String,
+        /// What is expected.
         expected: String,
     },
     /// The base scenario or a run's patched scenario cannot be built (`context` names the
     /// run and its values).
     #[error("{context}: {message}")]
-    Key { context: String, message: String },
+    Key {
+        /// The base scenario's file, or the run and its values.
+        context: String,
+        /// What is wrong.
+        message: String,
+    },
     /// Shards that do not make one whole sweep.
     #[error("{0}")]
     Shards(String),
@@ -85,11 +120,17 @@ pub enum SweepError {
     #[error("{source}")]
     Scenario {
         #[source]
+        /// The scenario error.
         source: ScenarioError,
     },
     /// Reading or writing the sweep's files failed.
     #[error("{path}: {message}")]
-    Io { path: String, message: String },
+    Io {
+        /// The file or directory.
+        path: String,
+        /// The I/O error, as text.
+        message: String,
+    },
 }
 
 fn run_count_text(counts: &[usize], total: Option<usize>) -> String {
@@ -136,6 +177,7 @@ pub struct Progress {
 
 /// Options of [`execute`].
 pub struct Options<'a> {
+    /// Which runs this process does.
     pub shard: Shard,
     /// Worker threads; `None` = rayon's default (all cores, or `RAYON_NUM_THREADS`).
     pub threads: Option<usize>,

@@ -9,6 +9,7 @@ use crate::scenario::Scenario;
 
 /// A spec with its base scenario parsed and every run's scenario validated.
 pub struct Prepared {
+    /// The sweep spec.
     pub spec: SweepSpec,
     base: toml::Value,
     points: Vec<Vec<f64>>,
@@ -30,6 +31,7 @@ impl Prepared {
         Ok(p)
     }
 
+    /// Every run's values (one per axis), in run order.
     pub fn points(&self) -> &[Vec<f64>] {
         &self.points
     }

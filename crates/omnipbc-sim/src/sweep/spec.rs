@@ -10,7 +10,9 @@ use serde::{Deserialize, Serialize};
 pub struct Axis {
     /// The key path, e.g. `robot.motor.gear_ratio` or `controller.kp[0]`.
     pub key: String,
+    /// The interval's lower end, in the key's unit.
     pub lo: f64,
+    /// The interval's upper end, in the key's unit.
     pub hi: f64,
     /// Grid points (grid sweeps only).
     pub points: usize,
@@ -23,7 +25,10 @@ pub enum Sampling {
     /// first axis varies slowest.
     Grid,
     /// A Latin hypercube of `runs` points from `seed`.
-    LatinHypercube { runs: usize },
+    LatinHypercube {
+        /// The number of runs.
+        runs: usize,
+    },
 }
 
 /// A whole sweep; equal specs give equal rows. Equality leaves out `file`, which is only
@@ -34,9 +39,13 @@ pub enum Sampling {
 pub struct SweepSpec {
     /// The base scenario's file name (for messages) and text.
     pub file: String,
+    /// The base scenario's text (TOML).
     pub base: String,
+    /// The swept keys.
     pub axes: Vec<Axis>,
+    /// How the run values are chosen.
     pub sampling: Sampling,
+    /// The sweep seed: of the Latin hypercube and of each run's seed ([`run_seed`]).
     pub seed: u64,
     /// A key that receives each run's seed (for scenarios with random parts), if any.
     pub seed_key: Option<String>,
@@ -63,12 +72,16 @@ impl PartialEq for SweepSpec {
 /// Which runs this process does: run `i` belongs to shard `i % count`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Shard {
+    /// This shard, `0 <= index < count`.
     pub index: usize,
+    /// The number of shards.
     pub count: usize,
 }
 
 impl Shard {
+    /// The whole sweep as one shard.
     pub const ALL: Shard = Shard { index: 0, count: 1 };
+    /// True if run `run` belongs to this shard.
     pub fn contains(&self, run: usize) -> bool {
         run % self.count == self.index
     }

@@ -11,7 +11,9 @@ use omnipbc_core::{ComputedTorque, Model};
 /// `kp` (1/s^2) and `kd > 0` (1/s): each axis has the poles of `s^2 + kd s + kp`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Gains {
+    /// 1/s^2 per axis (x, y, theta).
     pub kp: [f64; 3],
+    /// 1/s per axis (x, y, theta).
     pub kd: [f64; 3],
 }
 

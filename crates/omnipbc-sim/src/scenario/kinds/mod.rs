@@ -207,6 +207,7 @@ registry! {
 /// and `omnipbc model` prints the reason.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct NoEquivalent {
+    /// The reason, as text.
     pub reason: &'static str,
 }
 
@@ -283,10 +284,13 @@ pub struct Matched<'a> {
 
 /// One kind in the registry.
 pub struct Descriptor {
+    /// The name in scenario files (`kind = "..."`) and in `[compare.<name>]`.
     pub name: &'static str,
     /// The keys besides `kind`, `kp` and `sample_time`.
     pub keys: &'static [&'static str],
+    /// The law integrates its state once per sample, so it needs `sample_time > 0`.
     pub needs_sample_time: bool,
+    /// Run by `omnipbc compare` when `--controllers` is not given.
     pub compared_by_default: bool,
     kp_expected: &'static str,
     unused_hints: &'static [(&'static str, &'static str)],

@@ -11,6 +11,7 @@ use omnipbc_core::{Model, PRegulator};
 /// `K_p = diag(kp)` (V/m, V/m, V/rad).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Gains {
+    /// V/m, V/m, V/rad.
     pub kp: [f64; 3],
 }
 

@@ -11,7 +11,9 @@ use omnipbc_core::{EnergyShaping, Model};
 /// `K_p = diag(kp)` (V/m, V/m, V/rad), `K_d = diag(kd) >= 0` (V s/m, V s/m, V s/rad).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Gains {
+    /// V/m, V/m, V/rad.
     pub kp: [f64; 3],
+    /// V s/m, V s/m, V s/rad.
     pub kd: [f64; 3],
 }
 
