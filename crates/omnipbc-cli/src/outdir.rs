@@ -1,5 +1,5 @@
 //! The output-directory policy of every command that writes a directory (`run`, `compare`,
-//! `analyze damping`, `sweep`, `sweep-merge`); docs/errors.md, "Output directories", states
+//! `analyze damping`, `sweep`, `sweep-merge`, `export-c`); docs/errors.md, "Output directories", states
 //! it for users. In one place so that no command can lose a user's file:
 //!
 //! 1. `--out` must name a directory of its own: never the working directory or one of its
