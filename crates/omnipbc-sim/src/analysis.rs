@@ -140,6 +140,17 @@ pub fn sampled_spectral_radius(m: f64, d: f64, kp: f64, kd: f64, ts: f64) -> f64
     }
 }
 
+/// The exact one-sample map of `[e, e']` of [`sampled_spectral_radius`]'s loop, as a matrix
+/// (the same entries): `[[1 - kp g, (1 - E)/a - kd g], [-kp h, E - kd h]]`.
+pub fn sampled_map(m: f64, d: f64, kp: f64, kd: f64, ts: f64) -> nalgebra::Matrix2<f64> {
+    let a = d / m;
+    let e = (-a * ts).exp();
+    let one_minus_e = -(-a * ts).exp_m1();
+    let g = (ts - one_minus_e / a) / d;
+    let h = one_minus_e / d;
+    nalgebra::Matrix2::new(1.0 - kp * g, one_minus_e / a - kd * g, -kp * h, e - kd * h)
+}
+
 /// The fraction of the settling-time definition (2 %).
 pub const SETTLING_FRACTION: f64 = 0.02;
 

@@ -15,6 +15,7 @@ pub mod odometry;
 pub mod plant;
 pub mod report;
 pub mod rng;
+pub mod sampled;
 pub mod scenario;
 pub mod sim;
 pub mod stability;

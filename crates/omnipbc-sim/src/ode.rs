@@ -134,6 +134,13 @@ pub enum IntegrationError {
          try a smaller plant.step or milder friction/backlash parameters)"
     )]
     Chattering { t: f64, events: usize },
+    /// A reference whose `next_breakpoint(t)` is not strictly after `t` (the trait's rule):
+    /// integrating to it would not advance time, so the run would never end.
+    #[error(
+        "the reference's next breakpoint after t = {t} s is {breakpoint} s, not strictly after t \
+         (Trajectory::next_breakpoint must return a time > t)"
+    )]
+    BadBreakpoint { t: f64, breakpoint: f64 },
 }
 
 /// Adaptive Dormand-Prince 5(4) with the standard step-size controller. It keeps its last

@@ -176,6 +176,11 @@ pub struct MetricsDoc {
     pub stability: Option<StabilityCheck>,
     /// The passivity inequality of the plant (eq. 9), see [`stability`].
     pub passivity: Option<PassivityCheck>,
+    /// `V` (eq. 10) row by row: rises counted (issue 18), see [`crate::sampled`].
+    pub stability_along_run: Option<crate::sampled::MonotonicityCheck>,
+    /// Sampled control: eq. (12) at the integrator's sub-steps and the discrete-time
+    /// certificate of the zero-order-hold loop, see [`crate::sampled`].
+    pub sampled_data: Option<crate::sampled::SampledDataCheck>,
     pub controller: &'static str,
     pub sample_time_s: f64,
     pub duration_s: f64,
@@ -232,6 +237,7 @@ impl Run {
                 metrics: metrics::error_metrics(&self.records, w[0], w[1]).unwrap_or(empty),
             })
             .collect();
+        let (stability_along_run, sampled_data) = crate::sampled::for_run(self);
         MetricsDoc {
             scenario: self.scenario.name.clone(),
             whole,
@@ -242,6 +248,8 @@ impl Run {
                 None
             },
             passivity: stability::passivity_check(&self.passivity),
+            stability_along_run,
+            sampled_data,
             controller: self.scenario.controller.law.name(),
             sample_time_s: self.scenario.controller.sample_time,
             duration_s: self.scenario.duration,

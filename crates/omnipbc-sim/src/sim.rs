@@ -423,6 +423,15 @@ where
             let mut res = Ok(xa);
             while ta < t_next {
                 let tb = match reference.next_breakpoint(ta) {
+                    // The trait's rule is "strictly after t": a breakpoint at or before `ta`
+                    // (or NaN) would not advance time and the loop would never end.
+                    Some(b) if b.is_nan() || b <= ta => {
+                        res = Err(IntegrationError::BadBreakpoint {
+                            t: ta,
+                            breakpoint: b,
+                        });
+                        break;
+                    }
                     Some(b) if b < t_next - 1e-12 => b,
                     _ => t_next,
                 };
@@ -456,7 +465,8 @@ where
                     t: match e {
                         IntegrationError::NonFinite { t }
                         | IntegrationError::StepTooSmall { t, .. }
-                        | IntegrationError::Chattering { t, .. } => t,
+                        | IntegrationError::Chattering { t, .. }
+                        | IntegrationError::BadBreakpoint { t, .. } => t,
                     },
                     cause: e.to_string(),
                 });

@@ -11,6 +11,15 @@
 //! rows by the trapezoidal rule, with the voltage held on each interval for a sampled
 //! controller; the balance residual `H_0(t) - H_0(0) - S(t) + W_D(t)` is then the quadrature
 //! error, `O(dt^2)`, not round-off.
+//!
+//! The inequality is checked from two independent quantities: the storage `H_0` evaluated
+//! from the state at each row, and the supply `S` integrated from the power `q'^T B u`. The
+//! dissipated energy `W_D` is the margin the paper's statement predicts, and it does not
+//! enter the check: `inequality_holds` is `H_0(t) - H_0(0) <= S(t) + tol` at every row, with
+//! `tol` = [`PASSIVITY_RELATIVE_TOLERANCE`] times the size of the energies exchanged
+//! (`int |q'^T B u| dt` and `max H_0`), a bound on the quadrature error that does not come
+//! from the balance itself. A plant with an energy source (negative damping) or a record in
+//! which the storage rises with nothing supplied fails it.
 
 use crate::sim::Record;
 use nalgebra::Vector3;
@@ -20,12 +29,17 @@ use serde::Serialize;
 /// The passivity balance at one row.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct PassivitySample {
+    /// s.
+    pub t: f64,
     /// `H_0(t)`, eq. (9).
     pub storage: f64,
     /// `S(t) = int_0^t q'^T tau`.
     pub supplied: f64,
     /// `W_D(t) = int_0^t q'^T D q'`.
     pub dissipated: f64,
+    /// `int_0^t |q'^T tau|`, the energy exchanged through the input in either direction
+    /// (the scale of the quadrature error of `S`).
+    pub exchanged: f64,
 }
 
 fn power(plant: &Model<f64>, q: &Vector3<f64>, q_dot: &Vector3<f64>, u: &Vector3<f64>) -> f64 {
@@ -44,21 +58,26 @@ pub fn passivity_samples(
     held: bool,
 ) -> Vec<PassivitySample> {
     let mut out = Vec::with_capacity(records.len());
-    let (mut supplied, mut dissipated) = (0.0, 0.0);
+    let (mut supplied, mut dissipated, mut exchanged) = (0.0, 0.0, 0.0);
     for (k, r) in records.iter().enumerate() {
         if k > 0 {
             let a = &records[k - 1];
             let u_right = if held { &a.u } else { &r.u };
             let dt = r.t - a.t;
-            supplied += 0.5
-                * dt
-                * (power(plant, &a.q, &a.q_dot, &a.u) + power(plant, &r.q, &r.q_dot, u_right));
+            let (p_a, p_b) = (
+                power(plant, &a.q, &a.q_dot, &a.u),
+                power(plant, &r.q, &r.q_dot, u_right),
+            );
+            supplied += 0.5 * dt * (p_a + p_b);
+            exchanged += 0.5 * dt * (p_a.abs() + p_b.abs());
             dissipated += 0.5 * dt * (dissipation(plant, &a.q_dot) + dissipation(plant, &r.q_dot));
         }
         out.push(PassivitySample {
+            t: r.t,
             storage: energy::kinetic_energy(plant, &r.q_dot),
             supplied,
             dissipated,
+            exchanged,
         });
     }
     out
@@ -81,21 +100,40 @@ pub struct PassivityCheck {
     pub balance_residual_max_abs: f64,
     /// That residual over `max(|S|, W_D, max H_0)`.
     pub balance_residual_relative: f64,
-    /// True if `H_0(t) - H_0(0) <= S(t)` at every row, to the quadrature error.
+    /// True if `H_0(t) - H_0(0) <= S(t) + inequality_tolerance` at every row: the storage
+    /// (from the state) never rose by more than the energy supplied (from the input), the
+    /// paper's eq. (9) statement. It does not use `W_D` nor the balance residual.
     pub inequality_holds: bool,
+    /// The time of `min_margin`, s.
+    pub min_margin_t: f64,
+    /// The tolerance of `inequality_holds`, J: [`PASSIVITY_RELATIVE_TOLERANCE`] times
+    /// `max(int |q'^T B u| dt, max H_0)`.
+    pub inequality_tolerance: f64,
 }
+
+/// The tolerance of the passivity inequality relative to the energies exchanged: the
+/// trapezoidal rule on the rows' power is accurate to about 1e-5 of them on the paper's runs
+/// (the balance residual), so 1e-3 leaves room for coarser rows and still fails a storage
+/// rise of a thousandth of the exchanged energy that nothing supplied.
+pub const PASSIVITY_RELATIVE_TOLERANCE: f64 = 1e-3;
 
 pub fn passivity_check(samples: &[PassivitySample]) -> Option<PassivityCheck> {
     let first = samples.first()?;
     let last = samples.last()?;
     let h0 = first.storage;
     let (mut margin, mut res, mut scale) = (f64::INFINITY, 0.0f64, 0.0f64);
-    for s in samples {
+    let (mut margin_k, mut exchange_scale) = (0, 0.0f64);
+    for (k, s) in samples.iter().enumerate() {
         let change = s.storage - h0;
-        margin = margin.min(s.supplied - change);
+        if s.supplied - change < margin {
+            margin = s.supplied - change;
+            margin_k = k;
+        }
         res = res.max((change - s.supplied + s.dissipated).abs());
         scale = scale.max(s.supplied.abs()).max(s.dissipated).max(s.storage);
+        exchange_scale = exchange_scale.max(s.exchanged).max(s.storage);
     }
+    let tol = PASSIVITY_RELATIVE_TOLERANCE * exchange_scale;
     Some(PassivityCheck {
         storage_initial: h0,
         storage_final: last.storage,
@@ -105,7 +143,9 @@ pub fn passivity_check(samples: &[PassivitySample]) -> Option<PassivityCheck> {
         min_margin: margin,
         balance_residual_max_abs: res,
         balance_residual_relative: if scale > 0.0 { res / scale } else { 0.0 },
-        inequality_holds: margin >= -res,
+        inequality_holds: margin >= -tol,
+        min_margin_t: samples[margin_k].t,
+        inequality_tolerance: tol,
     })
 }
 
@@ -193,5 +233,146 @@ mod tests {
         // The plant is still passive: its own balance holds.
         let p = passivity_check(&passivity_samples(&plant, &out.records, false)).expect("rows");
         assert!(p.inequality_holds, "{p:?}");
+    }
+
+    /// Issue 18, item 1: a record in which the storage rises from 0 to 100 J with nothing
+    /// supplied. The old flag (`min_margin >= -residual`) held here by construction.
+    #[test]
+    fn issue18_storage_rising_with_nothing_supplied_fails() {
+        let samples: Vec<PassivitySample> = (0..=10)
+            .map(|k| PassivitySample {
+                t: k as f64,
+                storage: 10.0 * k as f64,
+                supplied: 0.0,
+                dissipated: 0.0,
+                exchanged: 0.0,
+            })
+            .collect();
+        let p = passivity_check(&samples).expect("rows");
+        assert!(!p.inequality_holds, "{p:?}");
+        assert_eq!(p.min_margin, -100.0);
+        assert_eq!(p.min_margin_t, 10.0);
+        assert_eq!(p.inequality_tolerance, 100.0 * PASSIVITY_RELATIVE_TOLERANCE);
+        // The same storage, supplied: it holds, with zero margin.
+        let supplied: Vec<PassivitySample> = samples
+            .iter()
+            .map(|s| PassivitySample {
+                supplied: s.storage,
+                exchanged: s.storage,
+                ..*s
+            })
+            .collect();
+        assert!(passivity_check(&supplied).expect("rows").inequality_holds);
+    }
+
+    /// The plant of eq. (5) with its damping reversed, `M q'' = B u - C q' + D q'`: an energy
+    /// source. Along it `H_0(t) - H_0(0) = S(t) + int q'^T D q'`, so the storage exceeds the
+    /// supply by the (positive) `W_D` that the nominal balance would dissipate: the check
+    /// must fail, with the final margin `S - Delta H_0 = -W_D` to the quadrature error
+    /// (-307.7 J against W_D = 328.2 J over 0.1 s).
+    #[test]
+    fn issue18_negative_damping_plant_is_not_passive() {
+        use crate::plant::Plant;
+        use nalgebra::SVector;
+        struct Source(NominalPlant);
+        impl Plant for Source {
+            type State = SVector<f64, 6>;
+            type Mode = ();
+            fn initial_state(&self, q0: &Vector3<f64>, v0: &Vector3<f64>) -> Self::State {
+                self.0.initial_state(q0, v0)
+            }
+            fn mode(&self, _x: &Self::State) {}
+            fn derivative(&self, t: f64, x: &Self::State, _m: (), u: &Vector3<f64>) -> Self::State {
+                let a = self.acceleration(t, x, (), u);
+                let v = self.velocity(x);
+                SVector::<f64, 6>::new(v.x, v.y, v.z, a.x, a.y, a.z)
+            }
+            fn pose(&self, x: &Self::State) -> Vector3<f64> {
+                self.0.pose(x)
+            }
+            fn velocity(&self, x: &Self::State) -> Vector3<f64> {
+                self.0.velocity(x)
+            }
+            fn acceleration(
+                &self,
+                t: f64,
+                x: &Self::State,
+                _m: (),
+                u: &Vector3<f64>,
+            ) -> Vector3<f64> {
+                let m = self.0.model;
+                let v = self.velocity(x);
+                // + 2 M^-1 D q' turns -D q' into +D q'.
+                self.0.acceleration(t, x, (), u)
+                    + 2.0
+                        * m.damping_diag()
+                            .component_mul(&v)
+                            .component_div(&m.mass_diag())
+            }
+        }
+        let s = continuous_paper();
+        let model = Model::new(s.robot).expect("valid");
+        let kp = Vector3::from(s.controller.law.spec().kp());
+        let mut ctrl = EnergyShaping::passivity(model, kp);
+        let mut cfg = report::sim_config(&s);
+        cfg.duration = 0.1;
+        let out = sim::simulate(
+            &Source(NominalPlant { model }),
+            &mut ctrl,
+            &s.reference,
+            &mut IdealSensor,
+            &mut VoltageLimit { limit: None },
+            &Vector3::from(s.initial_pose.expect("pose")),
+            &Vector3::zeros(),
+            &cfg,
+        );
+        assert!(out.failure.is_none(), "{:?}", out.failure);
+        let samples = passivity_samples(&model, &out.records, false);
+        let p = passivity_check(&samples).expect("rows");
+        assert!(!p.inequality_holds, "{p:?}");
+        assert!(p.min_margin < -10.0 * p.inequality_tolerance, "{p:?}");
+        let last = samples.last().expect("rows");
+        let final_margin = last.supplied - (last.storage - samples[0].storage);
+        assert!(
+            // The run grows like exp(D t / M): the trapezoid on its rows is good to ~6 %.
+            (final_margin + last.dissipated).abs() <= 0.1 * last.dissipated,
+            "margin {final_margin}, W_D {}",
+            last.dissipated
+        );
+    }
+
+    /// The inequality holds on every scenario of the paper, and the margin it leaves,
+    /// `S - Delta H_0`, is the dissipated energy `W_D` (eq. 9's balance) to the quadrature error.
+    #[test]
+    fn issue18_passivity_holds_on_the_paper_runs_with_w_d_as_margin() {
+        for text in [
+            PAPER,
+            include_str!("../../../scenarios/paper-circle.toml"),
+            include_str!("../../../scenarios/paper-circle-noise.toml"),
+            include_str!("../../../scenarios/paper-experiment.toml"),
+        ] {
+            let s = Scenario::parse(text, "paper.toml").expect("valid").0;
+            let run = report::run(&s);
+            assert!(run.failure.is_none(), "{}", s.name);
+            let p = run.metrics().passivity.expect("rows");
+            assert!(p.inequality_holds, "{}: {p:?}", s.name);
+            // On the nominal plant the balance closes to the quadrature error; on the wheels
+            // plant (switched contact radii) M, D and B are the nominal ones and it closes to
+            // about 1 % (the switched radii change them).
+            let closes = if matches!(s.plant.model, crate::scenario::PlantModel::Nominal) {
+                1e-4
+            } else {
+                2e-2
+            };
+            let margin = p.supplied_energy - p.storage_change;
+            assert!(margin > 0.0 && p.min_margin > -p.inequality_tolerance);
+            assert!(
+                (margin - p.dissipated_energy).abs() <= closes * p.dissipated_energy,
+                "{}: margin {margin}, W_D {}",
+                s.name,
+                p.dissipated_energy
+            );
+            eprintln!("{}: {p:?}", s.name);
+        }
     }
 }

@@ -21,6 +21,70 @@ use std::path::{Path, PathBuf};
 /// header already has cannot be listed, since dropping it would hide a change. Empty today.
 const NEW_COLUMNS: &[&str] = &[];
 
+/// Keys that `metrics.json` may have beyond the golden files' (dotted paths; issue 18's
+/// checks). The comparison removes them from the new file and then wants every other key and
+/// value of the golden file, exactly (as JSON values: the same numbers, strings, nesting), and
+/// the golden bytes when nothing is listed. Each must be described in docs/scenario.md (the
+/// test checks that its last component appears there in backticks); a key that a golden file
+/// already has cannot be listed, since removing it would hide a change.
+const NEW_METRICS_KEYS: &[&str] = &[
+    "passivity.min_margin_t",
+    "passivity.inequality_tolerance",
+    "stability_along_run",
+    "sampled_data",
+];
+
+/// `json` without the keys in `drop` (dotted paths into objects).
+fn without_keys(mut json: serde_json::Value, drop: &[&str]) -> serde_json::Value {
+    for path in drop {
+        let parts: Vec<&str> = path.split('.').collect();
+        let (last, parents) = parts.split_last().expect("non-empty path");
+        let mut at = Some(&mut json);
+        for p in parents {
+            at = at.and_then(|v| v.get_mut(*p));
+        }
+        if let Some(obj) = at.and_then(|v| v.as_object_mut()) {
+            obj.remove(*last);
+        }
+    }
+    json
+}
+
+/// Whether a dotted path names a key present in `json`.
+fn has_key(json: &serde_json::Value, path: &str) -> bool {
+    let mut at = json;
+    for p in path.split('.') {
+        match at.get(p) {
+            Some(v) => at = v,
+            None => return false,
+        }
+    }
+    true
+}
+
+/// The differences between the new `metrics.json` and the golden one, after removing
+/// [`NEW_METRICS_KEYS`] from the new one; empty when the old keys are the golden ones.
+fn metrics_differences(new: &str, golden: &str) -> Vec<String> {
+    if new == golden {
+        return Vec::new();
+    }
+    let parse = |t: &str| serde_json::from_str::<serde_json::Value>(t).expect("valid JSON");
+    let (n, g) = (parse(new), parse(golden));
+    let mut diffs = Vec::new();
+    for k in NEW_METRICS_KEYS {
+        if has_key(&g, k) {
+            diffs.push(format!("NEW_METRICS_KEYS: `{k}` is in the golden file"));
+        }
+    }
+    if without_keys(n, NEW_METRICS_KEYS) != g {
+        diffs.push(format!(
+            "differs from the golden file beyond NEW_METRICS_KEYS: {}",
+            first_difference(new, golden)
+        ));
+    }
+    diffs
+}
+
 fn golden_dir() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/golden")
 }
@@ -228,6 +292,13 @@ fn every_scenario_reproduces_its_golden_timeseries_and_metrics() {
             "NEW_COLUMNS: `{c}` is not described in docs/scenario.md"
         );
     }
+    for k in NEW_METRICS_KEYS {
+        let last = k.rsplit('.').next().expect("non-empty");
+        assert!(
+            docs.contains(&format!("`{last}`")),
+            "NEW_METRICS_KEYS: `{k}` is not described in docs/scenario.md"
+        );
+    }
     let stems = stems(&golden_dir(), None);
     assert!(stems.len() >= 4, "golden scenarios: {stems:?}");
     let mut failures = Vec::new();
@@ -245,11 +316,8 @@ fn every_scenario_reproduces_its_golden_timeseries_and_metrics() {
         for d in csv_differences(&csv, &golden) {
             failures.push(format!("{stem}/timeseries.csv: {d}"));
         }
-        if metrics != golden_metrics {
-            failures.push(format!(
-                "{stem}/metrics.json differs from the golden file: {}",
-                first_difference(&metrics, &golden_metrics)
-            ));
+        for d in metrics_differences(&metrics, &golden_metrics) {
+            failures.push(format!("{stem}/metrics.json: {d}"));
         }
     }
     assert!(failures.is_empty(), "\n{}", failures.join("\n"));
@@ -311,6 +379,22 @@ fn dropping_listed_columns_keeps_every_other_byte() {
     );
     assert_eq!(without_columns(csv, &[]), csv);
     assert_eq!(without_columns(csv, &["t", "y"]), "x,new\n1,9\n1.5,8\n");
+}
+
+/// The metrics comparison: a changed old value is caught, an unlisted new key is caught, a
+/// listed new key is allowed.
+#[test]
+fn metrics_comparison_allows_only_listed_keys() {
+    let golden = r#"{"a": 1.5, "passivity": {"inequality_holds": true}}"#;
+    assert!(metrics_differences(golden, golden).is_empty());
+    let listed = r#"{"a": 1.5, "passivity": {"inequality_holds": true, "min_margin_t": 0.0}, "sampled_data": null}"#;
+    assert!(metrics_differences(listed, golden).is_empty());
+    let changed = r#"{"a": 1.5, "passivity": {"inequality_holds": false}}"#;
+    assert_eq!(metrics_differences(changed, golden).len(), 1);
+    let unlisted = r#"{"a": 1.5, "b": 2, "passivity": {"inequality_holds": true}}"#;
+    assert_eq!(metrics_differences(unlisted, golden).len(), 1);
+    let digit = r#"{"a": 1.6, "passivity": {"inequality_holds": true}}"#;
+    assert_eq!(metrics_differences(digit, golden).len(), 1);
 }
 
 #[test]

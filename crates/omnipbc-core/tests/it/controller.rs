@@ -28,7 +28,7 @@ fn sample() -> (Measurement<f64>, RefSample<f64>) {
     )
 }
 
-/// B u reproduces the virtual input of eq. (7), and the parts add up to u.
+/// B u reproduces the virtual input of eq. (7), and each part is its term of eq. (11).
 #[test]
 fn virtual_input_is_eq_7() {
     let m = model();
@@ -40,11 +40,16 @@ fn virtual_input_is_eq_7() {
     let expected = m.mass() * r.q_ddot + (m.coriolis(meas.q_dot.z) + m.damping()) * r.q_dot
         - kp.component_mul(&e);
     assert_relative_eq!(tau, expected, epsilon = 1e-12);
+    // Each part is its term of eq. (11) through B (u is their sum by construction, so the
+    // sum is not asserted: issue 18).
+    let b = m.input(meas.q.z);
+    assert_relative_eq!(b * out.u_ff_acc, m.mass() * r.q_ddot, epsilon = 1e-12);
     assert_relative_eq!(
-        out.u,
-        out.u_ff_acc + out.u_ff_vel + out.u_shaping + out.u_damping,
+        b * out.u_ff_vel,
+        (m.coriolis(meas.q_dot.z) + m.damping()) * r.q_dot,
         epsilon = 1e-12
     );
+    assert_relative_eq!(b * out.u_shaping, -kp.component_mul(&e), epsilon = 1e-12);
     assert_eq!(out.u_damping, Vector3::zeros());
 }
 

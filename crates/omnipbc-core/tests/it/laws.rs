@@ -143,10 +143,23 @@ fn computed_torque_is_feedback_linearisation() {
     let v = r.q_ddot - kd.component_mul(&ed) - kp.component_mul(&e);
     let tau = m.mass() * v + (m.coriolis(meas.q_dot.z) + m.damping()) * meas.q_dot;
     assert_relative_eq!(m.input(meas.q.z) * out.u, tau, epsilon = 1e-10);
+    // Each part is its term (u is their sum by construction: issue 18).
+    let b = m.input(meas.q.z);
+    assert_relative_eq!(b * out.u_ff_acc, m.mass() * r.q_ddot, epsilon = 1e-10);
     assert_relative_eq!(
-        out.u,
-        out.u_ff_acc + out.u_ff_vel + out.u_shaping + out.u_damping,
-        epsilon = 1e-12
+        b * out.u_ff_vel,
+        (m.coriolis(meas.q_dot.z) + m.damping()) * meas.q_dot,
+        epsilon = 1e-10
+    );
+    assert_relative_eq!(
+        b * out.u_shaping,
+        -(m.mass() * kp.component_mul(&e)),
+        epsilon = 1e-10
+    );
+    assert_relative_eq!(
+        b * out.u_damping,
+        -(m.mass() * kd.component_mul(&ed)),
+        epsilon = 1e-10
     );
     // Through eq. (5) the acceleration is exactly the commanded one.
     assert_relative_eq!(
@@ -230,12 +243,15 @@ fn kinematic_feedforward_and_anti_windup() {
     for n in 0..3 {
         assert_relative_eq!(i[n], 3.0 * w_d[n].signum(), epsilon = 1e-12);
     }
+    // The parts by their definitions: on the reference (e = 0) and still (w = 0), the
+    // feedforward is (kff + kv) w(q_d'), the shaping part is the clamped integral alone, the
+    // speed feedback is zero (u is their sum by construction: issue 18).
     let out = k.update(&still, &r);
-    assert_relative_eq!(
-        out.u,
-        out.u_ff_acc + out.u_ff_vel + out.u_shaping + out.u_damping,
-        epsilon = 1e-12
-    );
+    assert_eq!(out.u_ff_acc, Vector3::zeros());
+    assert_relative_eq!(out.u_ff_vel, w_d * (kff + 2.0), epsilon = 1e-12);
+    assert_relative_eq!(out.u_shaping, k.integral(), epsilon = 1e-12);
+    assert_relative_eq!(out.u_shaping, i, epsilon = 1e-12);
+    assert_eq!(out.u_damping, Vector3::zeros());
 }
 
 /// Adaptive: the first command is eq. (11) (the estimate starts at zero), and the estimate

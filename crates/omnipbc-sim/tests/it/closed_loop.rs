@@ -288,3 +288,50 @@ fn sampled_loop_order_zero_order_hold() {
         applied_sum += kf.min(5.5);
     }
 }
+
+/// Issue 18, item 6: a trajectory whose `next_breakpoint(t)` returns `t` itself (breaking
+/// the trait's "strictly after t" rule) made the continuous-time loop integrate to `t`
+/// forever. The run now stops with a failure that names the rule, at the first instant.
+#[test]
+fn issue18_breakpoint_not_after_t_fails_instead_of_hanging() {
+    struct StuckBreakpoint;
+    impl Trajectory<f64> for StuckBreakpoint {
+        fn sample(&self, _t: f64) -> RefSample<f64> {
+            RefSample {
+                q: Vector3::zeros(),
+                q_dot: Vector3::zeros(),
+                q_ddot: Vector3::zeros(),
+            }
+        }
+        fn next_breakpoint(&self, t: f64) -> Option<f64> {
+            Some(t) // not strictly after t
+        }
+    }
+    let model = omnipbc_core::Model::new(omnipbc_core::RobotParams::paper()).unwrap();
+    let mut ctrl = omnipbc_core::EnergyShaping::passivity(model, Vector3::new(20.0, 20.0, 20.0));
+    let cfg = SimConfig {
+        duration: 1.0,
+        timing: Timing::Continuous {
+            output_interval: 0.01,
+        },
+        integrator: IntegratorConfig::Rk4 { step: 0.001 },
+        max_distance: 1e3,
+        max_speed: 1e3,
+    };
+    let out = simulate(
+        &omnipbc_sim::plant::NominalPlant { model },
+        &mut ctrl,
+        &StuckBreakpoint,
+        &mut IdealSensor,
+        &mut VoltageLimit { limit: None },
+        &Vector3::new(0.1, 0.0, 0.0),
+        &Vector3::zeros(),
+        &cfg,
+    );
+    let f = out
+        .failure
+        .expect("a failure, not a hang nor a complete run");
+    assert_eq!(f.t, 0.0);
+    assert!(f.cause.contains("strictly after t"), "{}", f.cause);
+    assert_eq!(out.records.len(), 1);
+}

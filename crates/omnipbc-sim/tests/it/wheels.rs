@@ -304,13 +304,18 @@ fn switch_instants_agree_with_independent_bisection() {
         "switch instants vs closed form at h = 2, 1, 0.5 ms: {errors:?} ({} switches)",
         exact.len()
     );
-    // RK4 at 0.5 ms: within 1e-9 s of the closed form.
-    assert!(errors[2] <= 1e-9, "errors {errors:?}");
-    // Convergence as the step shrinks (fourth order: about 16x per halving).
-    assert!(
-        errors[1] < errors[0] / 4.0 && errors[2] < errors[1] / 4.0 || errors[2] < 1e-11,
-        "errors {errors:?}"
-    );
+    // At every step the instants agree with the closed form to the order of the event
+    // tolerance (1e-12 s: measured 8.3e-13, 1.6e-12, 3.4e-12 s), not to the integrator's
+    // error: the open-loop response between switches is smooth and RK4 at these steps is
+    // far more accurate than the bisection. So no convergence with the step can be shown
+    // (issue 18: the old clause passed only through an `|| errors[2] < 1e-11` fallback);
+    // what is asserted is the agreement, at each step, to 10 event tolerances.
+    for (step, err) in [2e-3, 1e-3, 5e-4].iter().zip(&errors) {
+        assert!(
+            *err <= 10.0 * omnipbc_sim::sim::EVENT_TOLERANCE,
+            "h = {step}: error {err:e} s (errors {errors:?})"
+        );
+    }
 }
 
 /// With phases apart the wheels switch at different instants and the translation couples in;
