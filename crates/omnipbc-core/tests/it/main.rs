@@ -3,5 +3,6 @@
 //! the failures it finds in `tests/proptest-regressions/<module>.txt`.
 
 mod controller;
+mod energy;
 mod laws;
 mod model;

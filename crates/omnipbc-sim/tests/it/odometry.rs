@@ -79,8 +79,58 @@ fn switched_contact_odometry_drifts_and_is_reported() {
         .as_f64()
         .expect("estimate.drift.max_heading_drift_rad");
     eprintln!("switched contact: heading drift {h:e} rad");
-    assert!(h > 1e-2, "heading drift {h:e}");
     assert_eq!(reported, h);
+    // The drift in closed form (issue 18): odometry reads theta' as r sum(w_i) / (3 L_0) while
+    // the rims turn at r w_i = (translation, summing to zero over the three wheels) + L_i
+    // theta', so theta_hat - theta = int (sum L_i / (3 L_0) - 1) theta' dt. Computed here from
+    // the record: on each row interval int theta' = theta(b) - theta(a), and L_i is piecewise
+    // constant, so int L_i theta' = L_i(a) (theta(b) - theta(a)) + sum over its switches of
+    // (L_after - L_before) (theta(b) - theta(t_s)), theta(t_s) by the cubic Hermite
+    // interpolant of theta and theta' at the rows.
+    let c = r.contact.as_ref().expect("wheels plant");
+    let l0 = r.model.l0();
+    let (d_in, d_out) = (0.147, 0.236);
+    let mut expected = 0.0;
+    let mut worst: f64 = 0.0;
+    let mut biggest: f64 = 0.0;
+    for (k, w) in r.records.windows(2).enumerate() {
+        let (a, b) = (&w[0], &w[1]);
+        let dt = b.t - a.t;
+        let theta_at = |t: f64| {
+            let s = (t - a.t) / dt;
+            let (s2, s3) = (s * s, s * s * s);
+            (2.0 * s3 - 3.0 * s2 + 1.0) * a.q.z
+                + (s3 - 2.0 * s2 + s) * dt * a.q_dot.z
+                + (-2.0 * s3 + 3.0 * s2) * b.q.z
+                + (s3 - s2) * dt * b.q_dot.z
+        };
+        let dtheta = b.q.z - a.q.z;
+        for i in 0..3 {
+            let mut l = c.radii[k][i];
+            let mut weighted = l * dtheta;
+            // The log's convention: a switch within 1e-12 s after a row belongs to it.
+            let inside = |ts: f64| ts > a.t + 1e-12 && ts <= b.t + 1e-12;
+            for &ts in c.switch_times[i].iter().filter(|&&ts| inside(ts)) {
+                let after = if l == d_in { d_out } else { d_in };
+                weighted += (after - l) * (b.q.z - theta_at(ts.min(b.t)));
+                l = after;
+            }
+            assert_eq!(l, c.radii[k + 1][i], "t = {}: wheel {i}'s radius", b.t);
+            expected += weighted / (3.0 * l0);
+        }
+        expected -= dtheta;
+        let got = b.measurement.q.z - b.q.z;
+        worst = worst.max((got - expected).abs());
+        biggest = biggest.max(expected.abs());
+    }
+    eprintln!("closed-form drift: largest {biggest:e} rad, deviation {worst:e} rad");
+    // Measured: 0.18426 rad, deviation 2.5e-6 rad (1.3e-5 of it) over the 3000 rows: the
+    // interpolation cannot follow the kink of theta' at a switch (M changes with L_i).
+    assert!((biggest - h).abs() <= 1e-4 * h, "{biggest} vs {h}");
+    assert!(
+        worst <= 1e-4 * biggest,
+        "deviation {worst:e} of {biggest:e}"
+    );
     // Metrics against the true pose and against the estimate are both there and differ.
     assert!(
         doc["max_heading_error_rad"].as_f64() != doc["estimate"]["max_heading_error_rad"].as_f64()

@@ -1,0 +1,188 @@
+//! Reported quantities pinned to the paper's formulas and closed forms, not to the code's own
+//! consistency (issue 18, item 5: the mutants that survived the derivative-agreement tests).
+#![allow(clippy::unwrap_used)] // in tests a failed unwrap is a failed test
+
+use approx::assert_relative_eq;
+use nalgebra::Vector3;
+use omnipbc_core::model::axis_poles;
+use omnipbc_core::{energy, Heading, Model, Path, Reference, RobotParams, Trajectory};
+
+fn model() -> Model<f64> {
+    Model::new(RobotParams::paper()).unwrap()
+}
+
+/// Eq. (10): `V = 1/2 e'^T M e' + 1/2 e^T K_p e`, evaluated by hand with `M`'s diagonal.
+/// One term at a time (so that a sign between the terms, or either 1/2, is seen) and both.
+#[test]
+fn lyapunov_is_eq_10_term_by_term() {
+    let m = model();
+    let md = m.mass_diag();
+    let kp = Vector3::new(20.0, 25.0, 30.0);
+    let e = Vector3::new(0.01, -0.02, 0.03);
+    let ed = Vector3::new(0.2, -0.1, 0.5);
+    let kinetic = 0.5 * (md.x * 0.04 + md.y * 0.01 + md.z * 0.25);
+    let potential = 0.5 * (20.0 * 1e-4 + 25.0 * 4e-4 + 30.0 * 9e-4);
+    let z = Vector3::zeros();
+    assert_relative_eq!(
+        energy::lyapunov(&m, &kp, &z, &ed),
+        kinetic,
+        max_relative = 1e-14
+    );
+    assert_relative_eq!(
+        energy::lyapunov(&m, &kp, &e, &z),
+        potential,
+        max_relative = 1e-14
+    );
+    assert_relative_eq!(
+        energy::lyapunov(&m, &kp, &e, &ed),
+        kinetic + potential,
+        max_relative = 1e-14
+    );
+    // H_0 of eq. (9) is the kinetic term.
+    assert_relative_eq!(
+        energy::kinetic_energy(&m, &ed),
+        kinetic,
+        max_relative = 1e-14
+    );
+}
+
+/// Eq. (12): `dV/dt = -e'^T D e' <= 0`, and the definition's rate
+/// `e'^T M e'' + e^T K_p e'` term by term.
+#[test]
+fn lyapunov_rates_are_eq_12() {
+    let m = model();
+    let (md, dd) = (m.mass_diag(), m.damping_diag());
+    let kp = Vector3::new(20.0, 25.0, 30.0);
+    let e = Vector3::new(0.01, -0.02, 0.03);
+    let ed = Vector3::new(0.2, -0.1, 0.5);
+    let edd = Vector3::new(-1.0, 2.0, 0.5);
+    let rate = -(dd.x * 0.04 + dd.y * 0.01 + dd.z * 0.25);
+    assert!(rate < 0.0);
+    assert_relative_eq!(energy::lyapunov_rate(&m, &ed), rate, max_relative = 1e-14);
+    let inertial = -(md.x * 0.2) - md.y * 0.1 * 2.0 + md.z * 0.5 * 0.5; // e_dot . (M e_ddot)
+    let elastic = 20.0 * 0.01 * 0.2 + 25.0 * -0.02 * -0.1 + 30.0 * 0.03 * 0.5;
+    let z = Vector3::zeros();
+    assert_relative_eq!(
+        energy::lyapunov_rate_direct(&m, &kp, &z, &ed, &edd),
+        inertial,
+        max_relative = 1e-14
+    );
+    assert_relative_eq!(
+        energy::lyapunov_rate_direct(&m, &kp, &e, &ed, &z),
+        elastic,
+        max_relative = 1e-14
+    );
+    assert_relative_eq!(
+        energy::lyapunov_rate_direct(&m, &kp, &e, &ed, &edd),
+        inertial + elastic,
+        max_relative = 1e-14
+    );
+}
+
+/// `m s^2 + d s + k`: underdamped `s^2 + 2 s + 5` has the conjugate pair `-1 +- 2i`,
+/// `omega_n = sqrt(5)`, `zeta = 1 / sqrt(5)`; overdamped `2 s^2 + 10 s + 8` has the roots -1
+/// (slow) and -4, `omega_n = 2`, `zeta = 1.25`; a mass other than 1 separates `sqrt(k / m)`
+/// from `sqrt(k m)`.
+#[test]
+fn axis_poles_are_the_quadratic_roots() {
+    let p = axis_poles(1.0, 2.0, 5.0);
+    assert_relative_eq!(p.slow.re, -1.0, epsilon = 1e-14);
+    assert_relative_eq!(p.fast.re, -1.0, epsilon = 1e-14);
+    assert_relative_eq!(p.slow.im, 2.0, epsilon = 1e-14);
+    assert_relative_eq!(p.fast.im, -2.0, epsilon = 1e-14);
+    assert_relative_eq!(p.natural_frequency, 5f64.sqrt(), epsilon = 1e-14);
+    assert_relative_eq!(p.damping_ratio, 1.0 / 5f64.sqrt(), epsilon = 1e-14);
+    let p = axis_poles(4.0, 8.0, 20.0); // the same roots, m = 4
+    assert_relative_eq!(p.slow.re, -1.0, epsilon = 1e-14);
+    assert_relative_eq!(p.slow.im, 2.0, epsilon = 1e-14);
+    assert_relative_eq!(p.fast.im, -2.0, epsilon = 1e-14);
+    assert_relative_eq!(p.natural_frequency, 5f64.sqrt(), epsilon = 1e-14);
+    assert_relative_eq!(p.damping_ratio, 1.0 / 5f64.sqrt(), epsilon = 1e-14);
+    let p = axis_poles(2.0, 10.0, 8.0);
+    assert_relative_eq!(p.slow.re, -1.0, epsilon = 1e-14);
+    assert_relative_eq!(p.fast.re, -4.0, epsilon = 1e-14);
+    assert_eq!((p.slow.im, p.fast.im), (0.0, 0.0));
+    assert_relative_eq!(p.natural_frequency, 2.0, epsilon = 1e-14);
+    assert_relative_eq!(p.damping_ratio, 1.25, epsilon = 1e-14);
+    // The roots satisfy the polynomial (an independent check of both).
+    for (m, d, k) in [
+        (1.0f64, 2.0f64, 5.0f64),
+        (33.0, 150.0, 20.0),
+        (2.0, 10.0, 8.0),
+    ] {
+        let p = axis_poles(m, d, k);
+        for s in [p.slow, p.fast] {
+            // m s^2 + d s + k with s = a + b i, real and imaginary parts.
+            let (a, b) = (s.re, s.im);
+            let re = m * (a * a - b * b) + d * a + k;
+            let im = m * 2.0 * a * b + d * b;
+            let size = k + d * a.hypot(b) + m * (a * a + b * b);
+            assert!(re.hypot(im) <= 1e-10 * size, "{re} + {im} i");
+        }
+    }
+}
+
+fn on_path(path: Path<f64>, t: f64) -> [f64; 6] {
+    let r = Reference {
+        path,
+        heading: Heading::Constant { value: 0.0 },
+    }
+    .sample(t);
+    [r.q.x, r.q.y, r.q_dot.x, r.q_dot.y, r.q_ddot.x, r.q_ddot.y]
+}
+
+/// The circle of the scenario docs: `x_d = cx + R cos(2 pi t / T + phase)`,
+/// `y_d = cy + R sin(2 pi t / T + phase)` (counter-clockwise), and its derivatives, written out.
+#[test]
+fn circle_is_the_documented_formula() {
+    let (r, period, c, phase) = (0.8, 30.0, [0.1, -0.2], 0.3);
+    let path = Path::Circle {
+        radius: r,
+        period,
+        center: c,
+        phase,
+    };
+    let w = 2.0 * std::f64::consts::PI / period;
+    for t in [0.0, 1.3, 7.5, 22.0] {
+        let a = w * t + phase;
+        let expected = [
+            c[0] + r * a.cos(),
+            c[1] + r * a.sin(),
+            -r * w * a.sin(),
+            r * w * a.cos(),
+            -r * w * w * a.cos(),
+            -r * w * w * a.sin(),
+        ];
+        let got = on_path(path, t);
+        for (g, e) in got.iter().zip(&expected) {
+            assert_relative_eq!(g, e, epsilon = 1e-14);
+        }
+    }
+}
+
+/// The lemniscate of the scenario docs: `x_d = cx + a sin(2 pi t / T)`,
+/// `y_d = cy + (a / 2) sin(4 pi t / T)`, and its derivatives, written out.
+#[test]
+fn lemniscate_is_the_documented_formula() {
+    let (a, period, c) = (1.2, 20.0, [0.0, 0.5]);
+    let path = Path::Lemniscate {
+        size: a,
+        period,
+        center: c,
+    };
+    let w = 2.0 * std::f64::consts::PI / period;
+    for t in [0.0, 1.3, 7.5, 16.0] {
+        let expected = [
+            c[0] + a * (w * t).sin(),
+            c[1] + 0.5 * a * (2.0 * w * t).sin(),
+            a * w * (w * t).cos(),
+            a * w * (2.0 * w * t).cos(),
+            -a * w * w * (w * t).sin(),
+            -2.0 * a * w * w * (2.0 * w * t).sin(),
+        ];
+        let got = on_path(path, t);
+        for (g, e) in got.iter().zip(&expected) {
+            assert_relative_eq!(g, e, epsilon = 1e-13);
+        }
+    }
+}
