@@ -163,6 +163,85 @@ fn compare_and_sensor_errors_name_the_key() {
     );
 }
 
+/// Issue 18: the tracking errors of every kind with a linear closed loop (p-regulator
+/// excepted: it has no feedforward, so its error is not the loop's free response), pinned to
+/// the closed form, on the paper's circle with the controller in continuous time. Over
+/// [0, 10 s] theta = 0, C = 0 and e_x = 0, and the y error is the y axis' free response
+/// `m e'' + c e' + k e = 0` from `e = 0`, `e' = -q_d'(0) = -0.8 (2 pi / 30)`; at 10 s the heading
+/// ramp starts, `e_theta'` jumps to -0.32 rad/s and `e_theta` is the theta axis' response (C
+/// acts on x and y only). The closed forms come from the kind's poles (`poles()` of its
+/// linear equivalent) and are sampled on the rows' 10 ms grid. Dropping a feedforward term or
+/// a wrong gain shows here as a mismatch, not only as a threshold crossed.
+#[test]
+fn linear_kinds_track_the_paper_circle_as_their_closed_form() {
+    // RK4 at 0.1 ms: the theta axis' fast pole (D/M) is stiff for the file's 1 ms step.
+    let text = paper()
+        .replace("sample_time = 0.01", "sample_time = 0.0")
+        .replace("step = 0.001", "step = 0.0001");
+    let (s, _) = Scenario::parse(&text, "paper").unwrap();
+    let model = Model::new(s.robot).unwrap();
+    let free = |a: &omnipbc_sim::analysis::AxisLoop, v0: f64, t: f64| {
+        let p = a.poles();
+        let (s1, s2) = (p.slow, p.fast);
+        let r = if s1.im != 0.0 {
+            (s1.re * t).exp() * (s1.im * t).sin() / s1.im
+        } else if s1.re == s2.re {
+            t * (s1.re * t).exp()
+        } else {
+            ((s1.re * t).exp() - (s2.re * t).exp()) / (s1.re - s2.re)
+        };
+        v0 * r
+    };
+    let mut checked = 0;
+    for kind in KINDS.iter().filter(|k| k.name != "p-regulator") {
+        let (spec, _) = compare::spec_for(&s, &model, kind);
+        let sc = compare::with_controller(&s, spec);
+        let Ok(eq) = omnipbc_sim::checks::linear_equivalent(&sc, &model) else {
+            continue;
+        };
+        let run = report::run(&sc);
+        assert!(run.failure.is_none(), "{}", kind.name);
+        let v0 = 0.8 * 2.0 * std::f64::consts::PI / 30.0;
+        let (mut worst_y, mut peak_y, mut worst_h, mut peak_h) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
+        for r in &run.records {
+            let e = r.q - r.reference.q;
+            if r.t < 10.0 - 1e-9 {
+                let ey = free(&eq.axes[1], -v0, r.t);
+                worst_y = worst_y.max((e.y - ey).abs()).max(e.x.abs());
+                peak_y = peak_y.max(ey.abs());
+            } else {
+                let eh = free(&eq.axes[2], -0.32, r.t - 10.0);
+                worst_h = worst_h.max((e.z - eh).abs());
+                peak_h = peak_h.max(eh.abs());
+            }
+        }
+        eprintln!(
+            "{}: [0, 10 s] e_y peak {peak_y:.4e} m, deviation {worst_y:.1e}; [10, 30 s] e_theta peak {peak_h:.4e} rad, deviation {worst_h:.1e}",
+            kind.name
+        );
+        assert!(
+            worst_y <= 1e-5 * peak_y,
+            "{}: {worst_y:e} of {peak_y:e}",
+            kind.name
+        );
+        // The heading's deviation is first order in the step (4.8e-5 rad at 1 ms, 4.8e-6 rad
+        // at 0.1 ms on passivity: 7.6e-4 of the peak); its source after the ramp's start is
+        // not identified (issue 18 notes it), so the bound is 2e-3 of the peak, far below
+        // what a wrong pole or a dropped term gives.
+        assert!(
+            worst_h <= 2e-3 * peak_h,
+            "{}: {worst_h:e} of {peak_h:e}",
+            kind.name
+        );
+        // And the report's metrics are those peaks.
+        let m = run.metrics();
+        assert!((m.windows[0].metrics.max_translation_error_m - peak_y).abs() <= 1e-5 * peak_y);
+        assert!((m.windows[1].metrics.max_heading_error_rad - peak_h).abs() <= 2e-3 * peak_h);
+        checked += 1;
+    }
+    assert!(checked >= 3, "{checked} kinds with a linear equivalent");
+}
+
 /// Every kind with its matched default gains tracks the paper's circle on the nominal plant
 /// with an ideal sensor (p-regulator excepted: Remark 4 is a regulator and lags a moving
 /// reference by design).
