@@ -99,13 +99,49 @@ fn issue3_paper_experiment_reports_the_estimate_apart() {
     ] {
         assert!(est.get(key).is_some(), "estimate.{key}");
     }
-    assert!(
-        est["drift"]["max_heading_drift_rad"]
-            .as_f64()
-            .expect("drift")
-            > 0.0
-    );
-    assert!(m["max_abs_voltage_v"].as_f64().expect("u") <= 24.0);
+    // Issue 18: the drift and the voltage recomputed from timeseries.csv's columns
+    // (theta_hat - theta, hypot of the position estimate's error, max |u_i|) equal the
+    // reported ones, and the figures docs/validation.md quotes are these.
+    let csv = std::fs::read_to_string(out.join("timeseries.csv")).expect("csv");
+    let mut lines = csv.lines();
+    let header: Vec<&str> = lines.next().expect("header").split(',').collect();
+    let col = |name: &str| header.iter().position(|h| *h == name).expect(name);
+    let (x, y, th) = (col("x"), col("y"), col("theta"));
+    let (xh, yh, thh) = (col("x_hat"), col("y_hat"), col("theta_hat"));
+    let us = [col("u1"), col("u2"), col("u3")];
+    let (mut heading, mut position, mut u_max) = (0.0f64, 0.0f64, 0.0f64);
+    for line in lines {
+        let v: Vec<f64> = line
+            .split(',')
+            .map(|f| f.parse().expect("number"))
+            .collect();
+        heading = heading.max((v[thh] - v[th]).abs());
+        position = position.max((v[xh] - v[x]).hypot(v[yh] - v[y]));
+        for &i in &us {
+            u_max = u_max.max(v[i].abs());
+        }
+    }
+    let drift = &est["drift"];
+    assert_eq!(drift["max_heading_drift_rad"].as_f64(), Some(heading));
+    assert_eq!(drift["max_position_drift_m"].as_f64(), Some(position));
+    assert_eq!(m["max_abs_voltage_v"].as_f64(), Some(u_max));
+    // The 24 V limit is not reached on this run (22.06 V).
+    assert!(u_max < 24.0 && u_max > 20.0, "{u_max}");
+    let doc = std::fs::read_to_string(root().join("docs/validation.md")).expect("docs");
+    for quoted in [
+        format!("{heading:.3} rad, {position:.3} m"),
+        format!(
+            "{:.1} mm",
+            1e3 * est["windows"][1]["max_translation_error_m"]
+                .as_f64()
+                .expect("window")
+        ),
+    ] {
+        assert!(
+            doc.contains(&quoted),
+            "docs/validation.md does not quote {quoted:?}"
+        );
+    }
 }
 
 #[test]
