@@ -186,3 +186,20 @@ fn lemniscate_is_the_documented_formula() {
         }
     }
 }
+
+/// The line of the scenario docs: `p_d = start + velocity t`, constant velocity, no
+/// acceleration.
+#[test]
+fn line_is_the_documented_formula() {
+    let path = Path::Line {
+        start: [1.0, 2.0],
+        velocity: [0.1, -0.3],
+    };
+    for t in [0.0, 1.5, 10.0] {
+        let expected = [1.0 + 0.1 * t, 2.0 - 0.3 * t, 0.1, -0.3, 0.0, 0.0];
+        let got = on_path(path, t);
+        for (g, e) in got.iter().zip(&expected) {
+            assert_relative_eq!(g, e, epsilon = 1e-14);
+        }
+    }
+}
