@@ -53,6 +53,16 @@ pub fn run(file: &Path, out: &Path, force: bool, plot: bool) -> Result<(), Failu
             omnipbc_sim::metrics::ROUND_OFF_RELATIVE
         );
     }
+    let metrics = run.metrics();
+    if let Some(p) = metrics.passivity.filter(|p| !p.inequality_holds) {
+        eprintln!(
+            "note: {}: the passivity inequality of eq. (9) fails: the storage rose {:.3e} J above the supplied energy (at t = {:.3} s; tolerance {:.3e} J): the plant has an energy source",
+            quoted_path(file),
+            -p.min_margin,
+            p.min_margin_t,
+            p.inequality_tolerance
+        );
+    }
     let staging = dir.staging()?;
     if let Err(e) = write_files(staging.path(), &run, plot) {
         return Err(Failure::Run(format!("writing the results failed: {e}")));
