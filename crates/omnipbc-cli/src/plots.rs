@@ -139,8 +139,21 @@ pub(crate) fn line_panel<DB: DrawingBackend>(
 fn trajectory<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, run: &Run) -> Result<()> {
     root.fill(&WHITE).map_err(err)?;
     let rec = &run.records;
-    let xs = rec.iter().flat_map(|r| [r.q.x, r.reference.q.x]);
-    let ys = rec.iter().flat_map(|r| [r.q.y, r.reference.q.y]);
+    // Odometry runs: the estimate the controller read is drawn beside the true path (the
+    // paper's Fig. 9 shows the estimate; the true path it could not observe).
+    let odometry = matches!(
+        run.scenario.measurement,
+        omnipbc_sim::hardware::MeasurementSpec::Odometry { .. }
+    );
+    let est = |r: &omnipbc_sim::sim::Record| {
+        if odometry {
+            (r.measurement.q.x, r.measurement.q.y)
+        } else {
+            (r.q.x, r.q.y)
+        }
+    };
+    let xs = rec.iter().flat_map(|r| [r.q.x, r.reference.q.x, est(r).0]);
+    let ys = rec.iter().flat_map(|r| [r.q.y, r.reference.q.y, est(r).1]);
     let (mut x0, mut x1) = range(xs);
     let (mut y0, mut y1) = range(ys);
     // Equal scales on both axes.
@@ -180,8 +193,18 @@ fn trajectory<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, run: &Run) -> R
             COLORS[0].stroke_width(2),
         ))
         .map_err(err)?
-        .label("actual")
+        .label(if odometry { "actual (true)" } else { "actual" })
         .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], COLORS[0].stroke_width(2)));
+    if odometry {
+        chart
+            .draw_series(LineSeries::new(
+                rec.iter().map(est),
+                COLORS[1].stroke_width(2),
+            ))
+            .map_err(err)?
+            .label("odometry estimate")
+            .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], COLORS[1].stroke_width(2)));
+    }
     if let Some(first) = rec.first() {
         chart
             .draw_series([Circle::new((first.q.x, first.q.y), 5, COLORS[2].filled())])
