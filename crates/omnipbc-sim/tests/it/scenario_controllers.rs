@@ -225,9 +225,11 @@ fn linear_kinds_track_the_paper_circle_as_their_closed_form() {
             kind.name
         );
         // The heading's deviation is first order in the step (4.8e-5 rad at 1 ms, 4.8e-6 rad
-        // at 0.1 ms on passivity: 7.6e-4 of the peak); its source after the ramp's start is
-        // not identified (issue 18 notes it), so the bound is 2e-3 of the peak, far below
-        // what a wrong pole or a dropped term gives.
+        // at 0.1 ms on passivity: 7.6e-4 of the peak). Probable source, not yet confirmed:
+        // the last RK4 stage of the step that ends at the ramp's start evaluates the
+        // reference at t = 10 s, where it is right-continuous (already ramping), an O(h)
+        // error. The bound is 2e-3 of the peak, far below what a wrong pole or a dropped
+        // term gives.
         assert!(
             worst_h <= 2e-3 * peak_h,
             "{}: {worst_h:e} of {peak_h:e}",
