@@ -203,3 +203,80 @@ fn line_is_the_documented_formula() {
         }
     }
 }
+
+/// The per-wheel model (contact.rs): V on it is `1/2 e'^T M(theta) e' + 1/2 e^T K_p e` with
+/// `M(theta) = R M_b R^T / beta2`, `M_b = diag(m, m, I_v) + beta0 A A^T`, built here from the
+/// definition; with all radii `L_0` it is eq. (10) on the paper's diagonal `M`.
+#[test]
+fn per_wheel_lyapunov_is_eq_10_on_its_mass_matrix() {
+    use nalgebra::Matrix3;
+    use omnipbc_core::contact::PerWheelModel;
+    let m = model();
+    let p = m.params();
+    let kp = Vector3::new(20.0, 25.0, 30.0);
+    let e = Vector3::new(0.01, -0.02, 0.03);
+    let ed = Vector3::new(0.2, -0.1, 0.5);
+    let nominal = PerWheelModel::nominal(&m);
+    assert_relative_eq!(
+        nominal.lyapunov(0.7, &kp, &e, &ed),
+        energy::lyapunov(&m, &kp, &e, &ed),
+        max_relative = 1e-12
+    );
+    let l = [0.147, 0.236, 0.147];
+    let pw = PerWheelModel::new(&m, l).unwrap();
+    let s3 = 3f64.sqrt() / 2.0;
+    let a = Matrix3::new(-0.5, -0.5, 1.0, s3, -s3, 0.0, l[0], l[1], l[2]);
+    let mb = Matrix3::from_diagonal(&Vector3::new(p.mass, p.mass, p.inertia))
+        + a * a.transpose() * m.beta0();
+    let theta: f64 = 0.7;
+    let (s, c) = theta.sin_cos();
+    let r = Matrix3::new(c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0);
+    let mass = r * mb * r.transpose() / m.beta2();
+    let z = Vector3::zeros();
+    let kinetic = 0.5 * ed.dot(&(mass * ed));
+    let potential = 0.5 * (20.0 * 1e-4 + 25.0 * 4e-4 + 30.0 * 9e-4);
+    assert_relative_eq!(
+        pw.lyapunov(theta, &kp, &z, &ed),
+        kinetic,
+        max_relative = 1e-12
+    );
+    assert_relative_eq!(
+        pw.lyapunov(theta, &kp, &e, &z),
+        potential,
+        max_relative = 1e-12
+    );
+    assert_relative_eq!(
+        pw.lyapunov(theta, &kp, &e, &ed),
+        kinetic + potential,
+        max_relative = 1e-12
+    );
+}
+
+/// `dM/dt` and `dV/dt` of the per-wheel model against central differences along
+/// `theta(t) = theta_0 + theta' t`, `e(t) = e_0 + e'_0 t + e'' t^2 / 2`.
+#[test]
+fn per_wheel_rates_are_the_derivatives() {
+    use omnipbc_core::contact::PerWheelModel;
+    let m = model();
+    let pw = PerWheelModel::new(&m, [0.147, 0.236, 0.147]).unwrap();
+    let kp = Vector3::new(20.0, 25.0, 30.0);
+    let (theta0, theta_dot) = (0.7, 0.32);
+    let e0 = Vector3::new(0.01, -0.02, 0.03);
+    let ed0 = Vector3::new(0.2, -0.1, 0.5);
+    let edd = Vector3::new(-1.0, 2.0, 0.5);
+    let h = 1e-5;
+    let dm = (pw.mass(theta0 + theta_dot * h) - pw.mass(theta0 - theta_dot * h)) / (2.0 * h);
+    let got = pw.mass_rate(theta0, theta_dot);
+    assert!((got - dm).amax() <= 1e-8 * dm.amax(), "{got} vs {dm}");
+    let v = |t: f64| {
+        pw.lyapunov(
+            theta0 + theta_dot * t,
+            &kp,
+            &(e0 + ed0 * t + edd * (0.5 * t * t)),
+            &(ed0 + edd * t),
+        )
+    };
+    let dv = (v(h) - v(-h)) / (2.0 * h);
+    let rate = pw.lyapunov_rate_direct(theta0, theta_dot, &kp, &e0, &ed0, &edd);
+    assert!((rate - dv).abs() <= 1e-7 * dv.abs(), "{rate} vs {dv}");
+}
