@@ -280,3 +280,28 @@ fn per_wheel_rates_are_the_derivatives() {
     let rate = pw.lyapunov_rate_direct(theta0, theta_dot, &kp, &e0, &ed0, &edd);
     assert!((rate - dv).abs() <= 1e-7 * dv.abs(), "{rate} vs {dv}");
 }
+
+/// A reference borrowed (`&R`, the blanket impl) has the same breakpoints as the reference:
+/// the paper's ramp starts at 10 s, so the first breakpoint after 0 is 10 and there is none
+/// after it.
+#[test]
+fn a_borrowed_reference_keeps_its_breakpoints() {
+    let r = Reference {
+        path: Path::Circle {
+            radius: 0.8,
+            period: 30.0,
+            center: [0.0, 0.0],
+            phase: 0.0,
+        },
+        heading: Heading::Ramp {
+            start: 10.0,
+            rate: 0.32,
+            initial: 0.0,
+            smoothing: 0.0,
+        },
+    };
+    assert_eq!(r.next_breakpoint(0.0), Some(10.0));
+    let borrowed = &r;
+    assert_eq!(Trajectory::next_breakpoint(&borrowed, 0.0), Some(10.0));
+    assert_eq!(Trajectory::next_breakpoint(&borrowed, 10.0), None);
+}
