@@ -305,3 +305,38 @@ fn a_borrowed_reference_keeps_its_breakpoints() {
     assert_eq!(Trajectory::next_breakpoint(&borrowed, 0.0), Some(10.0));
     assert_eq!(Trajectory::next_breakpoint(&borrowed, 10.0), None);
 }
+
+/// The smoothed ramp of docs/scenario.md: on the blend `theta_d = initial + rate T_s (s^3 -
+/// s^4 / 2)`, `theta_d' = rate (3 s^2 - 2 s^3)`, `theta_d'' = 6 rate s (1 - s) / T_s`; after it
+/// `theta_d = initial + rate (t - start - T_s / 2)`. A hold ignores the heading table.
+#[test]
+fn smoothed_ramp_and_hold_are_the_documented_formulas() {
+    let ramp = Heading::Ramp {
+        start: 10.0,
+        rate: 0.32,
+        initial: 0.1,
+        smoothing: 2.0,
+    };
+    let (th, w, a) = ramp.eval(11.0); // s = 1/2
+    assert_relative_eq!(
+        th,
+        0.1 + 0.32 * 2.0 * (0.125 - 0.0625 / 2.0),
+        epsilon = 1e-14
+    );
+    assert_relative_eq!(w, 0.32 * (0.75 - 0.25), epsilon = 1e-14);
+    assert_relative_eq!(a, 6.0 * 0.32 * 0.25 / 2.0, epsilon = 1e-14);
+    let (th, w, a) = ramp.eval(13.0);
+    assert_relative_eq!(th, 0.1 + 0.32 * (13.0 - 10.0 - 1.0), epsilon = 1e-14);
+    assert_relative_eq!(w, 0.32, epsilon = 1e-14);
+    assert_eq!(a, 0.0);
+    let hold = Reference {
+        path: Path::Hold {
+            pose: [0.2, -0.1, 0.4],
+        },
+        heading: ramp,
+    };
+    let r = hold.sample(20.0);
+    assert_eq!((r.q.x, r.q.y, r.q.z), (0.2, -0.1, 0.4));
+    assert_eq!(r.q_dot, Vector3::zeros());
+    assert_eq!(hold.next_breakpoint(0.0), None);
+}
