@@ -16,6 +16,7 @@ pub mod odometry;
 pub mod plant;
 pub mod report;
 pub mod rng;
+pub mod sampled;
 pub mod scenario;
 pub use scenario::checks;
 pub mod sim;
