@@ -2,7 +2,7 @@
 //!
 //! A sweep is a base scenario text plus, for run `i`, values of some key paths (`robot.mass`,
 //! `controller.kp[0]`, `plant.true.robot...`): each run's scenario is the base `toml::Value`
-//! tree with those keys set, re-validated by [`Scenario::parse`], so a typo or an invalid value
+//! tree with those keys set, re-validated by [`crate::scenario::Scenario::parse`], so a typo or an invalid value
 //! is an error before anything runs.
 //!
 //! Files in the sweep directory:

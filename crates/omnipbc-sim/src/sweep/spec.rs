@@ -128,7 +128,7 @@ pub const WINDOW_COLUMNS: [&str; 4] = [
 pub const MAX_RUNS: usize = 1_000_000;
 
 impl SweepSpec {
-    /// The number of runs (after [`SweepSpec::check`], at most [`MAX_RUNS`]).
+    /// The number of runs (once the spec is checked, at most [`MAX_RUNS`]).
     pub fn total_runs(&self) -> usize {
         self.checked_runs().unwrap_or(usize::MAX)
     }
