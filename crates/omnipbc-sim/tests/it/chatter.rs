@@ -8,8 +8,7 @@
 
 use nalgebra::{Matrix3, SVector, Vector3};
 use omnipbc_core::{
-    BackEmf, ContactRadius, ControlOutput, Controller, Heading, Measurement, Model, MotorParams,
-    Path, RefSample, Reference, RobotParams,
+    ControlOutput, Controller, Heading, Measurement, Model, Path, RefSample, Reference,
 };
 use omnipbc_sim::plant::Plant;
 use omnipbc_sim::report;
@@ -23,50 +22,9 @@ use proptest::prelude::*;
 
 const EXPERIMENT: &str = include_str!("../../../../scenarios/paper-experiment.toml");
 
-// The paper's parameters.
-const M: f64 = 33.0;
-const IV: f64 = 1.35;
-const R: f64 = 0.06;
-const D_IN: f64 = 0.147;
-const D_OUT: f64 = 0.236;
-const I0: f64 = 3.15e-5;
-const KT: f64 = 0.0292;
-const KN: f64 = 328.0;
-const N: f64 = 185.7;
-const B0: f64 = 1.04e-4;
-const RA: f64 = 0.61;
+// The paper's parameters and Table 1, as the per-wheel plant's tests spell them.
+use crate::wheels::{betas, params, D_IN, D_OUT, IV, KT, M, N, R, RA};
 const PI: f64 = std::f64::consts::PI;
-
-fn params() -> RobotParams<f64> {
-    RobotParams::new(
-        M,
-        IV,
-        R,
-        ContactRadius::Dual {
-            inner: D_IN,
-            outer: D_OUT,
-        },
-        MotorParams {
-            rotor_inertia: I0,
-            viscous_friction: B0,
-            torque_constant: KT,
-            back_emf: BackEmf::SpeedConstantRpmPerVolt(KN),
-            armature_resistance: RA,
-            gear_ratio: N,
-        },
-    )
-    .expect("the paper's parameters are valid")
-}
-
-/// Table 1 from the parameters: (beta0, beta1, beta2).
-fn betas() -> (f64, f64, f64) {
-    let kb = 60.0 / (2.0 * PI * KN);
-    (
-        N * N * I0 / (R * R),
-        N * N / (R * R) * (B0 + KT * kb / RA),
-        N * KT / (R * RA),
-    )
-}
 
 /// Wheel `i`'s column of `A` from the geometry: drive directions 120, 240 and 0 degrees,
 /// contact radius `l`.

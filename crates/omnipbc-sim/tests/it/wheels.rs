@@ -19,19 +19,20 @@ use proptest::prelude::*;
 const NOMINAL: &str = include_str!("../../../../scenarios/paper-circle-nominal.toml");
 
 // The paper's "Simulations" parameters.
-const M: f64 = 33.0;
-const IV: f64 = 1.35;
-const R: f64 = 0.06;
-const D_IN: f64 = 0.147;
-const D_OUT: f64 = 0.236;
-const I0: f64 = 3.15e-5;
-const KT: f64 = 0.0292;
-const KN: f64 = 328.0;
-const N: f64 = 185.7;
-const B0: f64 = 1.04e-4;
-const RA: f64 = 0.61;
+pub(crate) const M: f64 = 33.0;
+pub(crate) const IV: f64 = 1.35;
+pub(crate) const R: f64 = 0.06;
+pub(crate) const D_IN: f64 = 0.147;
+pub(crate) const D_OUT: f64 = 0.236;
+pub(crate) const I0: f64 = 3.15e-5;
+pub(crate) const KT: f64 = 0.0292;
+pub(crate) const KN: f64 = 328.0;
+pub(crate) const N: f64 = 185.7;
+pub(crate) const B0: f64 = 1.04e-4;
+pub(crate) const RA: f64 = 0.61;
 
-fn params() -> RobotParams<f64> {
+/// The paper's parameters (Table 1), shared by the per-wheel plant's test modules.
+pub(crate) fn params() -> RobotParams<f64> {
     RobotParams::new(
         M,
         IV,
@@ -53,7 +54,7 @@ fn params() -> RobotParams<f64> {
 }
 
 /// Table 1, computed here from the parameters.
-fn betas() -> (f64, f64, f64) {
+pub(crate) fn betas() -> (f64, f64, f64) {
     let kb = 60.0 / (2.0 * std::f64::consts::PI * KN);
     let beta0 = N * N * I0 / (R * R);
     let beta1 = N * N / (R * R) * (B0 + KT * kb / RA);
