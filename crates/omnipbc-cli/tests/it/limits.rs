@@ -137,3 +137,52 @@ fn numbers_in_messages_are_compact() {
         .expect("a radius");
     assert!(radius.contains('e') && radius.len() <= 12, "{radius}");
 }
+
+/// The gain bound holds for the scalar gains too (kinematic `kv`, `ki`, `kff`; adaptive
+/// `lambda`), not only for the vectors.
+#[test]
+fn scalar_gains_beyond_the_bound_are_refused() {
+    let kinematic = |extra: &str| {
+        common::edit(
+            &paper(),
+            "kind = \"passivity\"",
+            &format!("kind = \"kinematic\"\nkv = 1.0\nki = 1.0\n{extra}"),
+        )
+    };
+    let cases = [
+        (
+            kinematic("").replace("kv = 1.0", "kv = 2e12"),
+            "controller.kv",
+        ),
+        (
+            kinematic("").replace("ki = 1.0", "ki = 2e12"),
+            "controller.ki",
+        ),
+        (kinematic("kff = 2e12"), "controller.kff"),
+        (
+            common::edit(
+                &paper(),
+                "kind = \"passivity\"",
+                "kind = \"adaptive\"\ngamma = [1.0, 1.0, 1.0]\nlambda = 2e12",
+            ),
+            "controller.lambda",
+        ),
+    ];
+    for (text, key) in cases {
+        let tmp = tempfile::tempdir().expect("tempdir");
+        std::fs::write(tmp.path().join("s.toml"), &text).expect("write");
+        let o = Command::new(BIN)
+            .current_dir(tmp.path())
+            .args(["run", "s.toml", "--out", "out", "--no-plots"])
+            .output()
+            .expect("run");
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{key}: {err}");
+        assert!(
+            err.contains(&format!(
+                "{key}: found 2000000000000, expected a gain of at most 1e12"
+            )),
+            "{key}: {err}"
+        );
+    }
+}

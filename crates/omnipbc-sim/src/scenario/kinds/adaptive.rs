@@ -2,7 +2,7 @@
 //! (e' + lambda e)`, projected onto `|delta_hat_i| <= bias_limit` (docs/comparison.md
 //! section 3).
 
-use super::{Table, positive_all, Kind, Matched, NoEquivalent, RawGains, ShapingGains, Spec};
+use super::{bounded, Table, positive_all, Kind, Matched, NoEquivalent, RawGains, ShapingGains, Spec};
 use crate::analysis::LinearEquivalent;
 use crate::controllers::AnyController;
 use crate::scenario::{Ctx, PlantModel, ScenarioError, Warning};
@@ -47,6 +47,7 @@ impl Kind for Gains {
             &table.key("lambda"),
             ctx.required(&table.key("lambda"), g.lambda, "lambda in 1/s")?,
         )?;
+        bounded(ctx, &table.key("lambda"), lambda)?;
         let bias_limit = ctx.positive(
             &table.key("bias_limit"),
             g.bias_limit.unwrap_or(DEFAULT_BIAS_LIMIT),

@@ -2,7 +2,7 @@
 //! drive controller + a motor driver's PI loop): `v = q_d' - K e`, wheel speeds
 //! `w_ref = B_0^T R^T v / r`, per-wheel PI voltage loop on `w = B_0^T R^T q' / r`.
 
-use super::{Table, Kind, Matched, NoEquivalent, RawGains, ShapingGains, Spec};
+use super::{bounded, Table, Kind, Matched, NoEquivalent, RawGains, ShapingGains, Spec};
 use crate::analysis::LinearEquivalent;
 use crate::controllers::AnyController;
 use crate::scenario::{Ctx, PlantModel, ScenarioError};
@@ -45,6 +45,7 @@ impl Kind for Gains {
             if !(v.is_finite() && v >= 0.0) {
                 return Err(ctx.invalid(&table.key(k), v, "a finite number >= 0"));
             }
+            bounded(ctx, &table.key(k), v)?;
         }
         let kff = match g.kff {
             Some(v) if !(v.is_finite() && v >= 0.0) => {
@@ -52,6 +53,9 @@ impl Kind for Gains {
             }
             other => other,
         };
+        if let Some(v) = kff {
+            bounded(ctx, &table.key("kff"), v)?;
+        }
         let integral_limit = ctx.positive(
             &table.key("integral_limit"),
             g.integral_limit.unwrap_or(DEFAULT_INTEGRAL_LIMIT),

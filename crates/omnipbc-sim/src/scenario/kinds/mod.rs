@@ -387,7 +387,7 @@ impl Table<'_> {
 pub const MAX_GAIN: f64 = 1e12;
 
 /// `v` at `key` no larger than [`MAX_GAIN`].
-fn bounded(ctx: &Ctx<'_>, key: &str, v: f64) -> Result<(), ScenarioError> {
+pub(crate) fn bounded(ctx: &Ctx<'_>, key: &str, v: f64) -> Result<(), ScenarioError> {
     if v > MAX_GAIN {
         return Err(ctx.invalid(
             key,
