@@ -310,6 +310,13 @@ fn a_file_written_into_dir_during_the_run_is_kept() {
     fs::write(tmp.path().join("s.toml"), slow_paper()).expect("write");
     let mut child = spawn(tmp.path(), &["run", "s.toml", "--out", "out", "--no-plots"]);
     wait_for(&tmp.path().join("out.omnipbc-lock"), &mut child);
+    // The lock appears just before the claim's own check of `out` (microseconds); the run
+    // itself takes seconds (3e6 RK4 steps). Write the user's file well inside the run.
+    std::thread::sleep(Duration::from_millis(300));
+    assert!(
+        child.try_wait().expect("poll").is_none(),
+        "the run ended before the user's file was written"
+    );
     fs::create_dir_all(tmp.path().join("out")).expect("mkdir");
     fs::write(tmp.path().join("out/thesis.tex"), "chapter 1").expect("write");
     let o = child.wait_with_output().expect("wait");
