@@ -11,32 +11,12 @@
 
 use crate::common;
 
-use common::{listing, run_text, scenarios_dir, stderr};
+use common::{listing, run_text, scenarios_dir, stderr, Rng};
 use omnipbc_sim::checks;
 use omnipbc_sim::scenario::{Integrator, Scenario};
 use std::path::{Path, PathBuf};
 
 /// xorshift64* (Vigna): small, seedable, the same sequence everywhere.
-struct Rng(u64);
-
-impl Rng {
-    fn new(seed: u64) -> Self {
-        Rng(seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1)
-    }
-    fn next(&mut self) -> u64 {
-        self.0 ^= self.0 >> 12;
-        self.0 ^= self.0 << 25;
-        self.0 ^= self.0 >> 27;
-        self.0.wrapping_mul(0x2545_F491_4F6C_DD1D)
-    }
-    fn below(&mut self, n: usize) -> usize {
-        (self.next() % n.max(1) as u64) as usize
-    }
-    fn pick<'a>(&mut self, v: &[&'a str]) -> &'a str {
-        v[self.below(v.len())]
-    }
-}
-
 const NUMBERS: &[&str] = &[
     "nan",
     "-nan",
