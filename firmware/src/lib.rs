@@ -71,7 +71,7 @@ impl<E: Encoders> EncoderOdometry<E> {
         EncoderOdometry {
             encoders,
             period,
-            rim_per_count: model.params().wheel_radius / (period * counts_per_rad),
+            rim_per_count: model.params().wheel_radius() / (period * counts_per_rad),
             body_from_rim: model.input_inverse(0.0).transpose(),
             q_hat: q0,
             last: [0; 3],

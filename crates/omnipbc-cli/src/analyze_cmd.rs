@@ -236,8 +236,8 @@ pub fn damping(
             .filter_map(|k| {
                 let v = range.lo + (range.hi - range.lo) * k as f64 / (points - 1) as f64;
                 let (n, r) = match vary {
-                    Vary::GearRatio => (v, robot.wheel_radius),
-                    Vary::WheelRadius => (robot.motor.gear_ratio, v),
+                    Vary::GearRatio => (v, robot.wheel_radius()),
+                    Vary::WheelRadius => (robot.motor().gear_ratio(), v),
                 };
                 analysis::damping_point(&robot, &kp, n, r, target)
             })
@@ -261,8 +261,8 @@ pub fn damping(
             Vary::WheelRadius => crossings.iter().copied().reduce(f64::min),
         };
         let nominal = match vary {
-            Vary::GearRatio => robot.motor.gear_ratio,
-            Vary::WheelRadius => robot.wheel_radius,
+            Vary::GearRatio => robot.motor().gear_ratio(),
+            Vary::WheelRadius => robot.wheel_radius(),
         };
         let name = format!("damping_{}", vary.name());
         let csv_path = staging.path().join(format!("{name}.csv"));

@@ -35,23 +35,23 @@ fn fmt_pole(c: nalgebra::Complex<f64>) -> String {
 
 /// True if `r` is the paper's robot apart from its back-EMF constant.
 fn is_paper_robot(r: &RobotParams<f64>) -> bool {
-    let mut p = RobotParams::<f64>::paper();
-    p.motor.back_emf = r.motor.back_emf;
+    let p = RobotParams::<f64>::paper();
+    let (rm, pm) = (r.motor(), p.motor());
     let close = |a: f64, b: f64| (a - b).abs() <= 1e-12 * b.abs().max(1.0);
-    close(r.mass, p.mass)
-        && close(r.inertia, p.inertia)
-        && close(r.wheel_radius, p.wheel_radius)
-        && close(r.contact.mean(), p.contact.mean())
-        && close(r.motor.rotor_inertia, p.motor.rotor_inertia)
-        && close(r.motor.viscous_friction, p.motor.viscous_friction)
-        && close(r.motor.torque_constant, p.motor.torque_constant)
-        && close(r.motor.armature_resistance, p.motor.armature_resistance)
-        && close(r.motor.gear_ratio, p.motor.gear_ratio)
+    close(r.mass(), p.mass())
+        && close(r.inertia(), p.inertia())
+        && close(r.wheel_radius(), p.wheel_radius())
+        && close(r.contact_radius(), p.contact_radius())
+        && close(rm.rotor_inertia(), pm.rotor_inertia())
+        && close(rm.viscous_friction(), pm.viscous_friction())
+        && close(rm.torque_constant(), pm.torque_constant())
+        && close(rm.armature_resistance(), pm.armature_resistance())
+        && close(rm.gear_ratio(), pm.gear_ratio())
 }
 
 /// D at another speed constant, everything else equal.
 fn damping_at_speed_constant(r: &RobotParams<f64>, rpm_per_v: f64) -> Option<Vector3<f64>> {
-    let p = analysis::with_back_emf(r, BackEmf::SpeedConstantRpmPerVolt(rpm_per_v));
+    let p = analysis::with_back_emf(r, BackEmf::SpeedConstantRpmPerVolt(rpm_per_v)).ok()?;
     Model::new(p).ok().map(|m| m.damping_diag())
 }
 

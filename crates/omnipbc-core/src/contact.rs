@@ -64,7 +64,7 @@ impl<T: Real> PerWheelModel<T> {
         let p = model.params();
         let inv_b2 = T::one() / model.beta2();
         let aat = a * a.transpose();
-        let rigid = Matrix3::from_diagonal(&Vector3::new(p.mass, p.mass, p.inertia));
+        let rigid = Matrix3::from_diagonal(&Vector3::new(p.mass(), p.mass(), p.inertia()));
         let mb = rigid + aat * model.beta0(); // M_b
         let j = j_matrix::<T>();
         Some(PerWheelModel {
@@ -72,7 +72,7 @@ impl<T: Real> PerWheelModel<T> {
             a_inv,
             mass_body: mb * inv_b2,
             damping_body: aat * (model.beta1() * inv_b2),
-            coriolis_body: (j * p.mass - mb * j) * inv_b2,
+            coriolis_body: (j * p.mass() - mb * j) * inv_b2,
         })
     }
 

@@ -51,7 +51,7 @@ impl<T: Real> Kinematic<T> {
         integral_limit: T,
         sample_time: T,
     ) -> Self {
-        let r = model.params().wheel_radius;
+        let r = model.params().wheel_radius();
         Kinematic {
             wheels_from_body: model.body_input().transpose() / r,
             kp,
@@ -66,7 +66,7 @@ impl<T: Real> Kinematic<T> {
     /// `beta1 r / beta2`: the voltage that holds a wheel at 1 rad/s against back-EMF and
     /// viscous friction in the nominal model (eq. (5)'s `D` per wheel).
     pub fn model_feedforward(model: &Model<T>) -> T {
-        model.beta1() * model.params().wheel_radius / model.beta2()
+        model.beta1() * model.params().wheel_radius() / model.beta2()
     }
     /// The integral term `I`, V.
     pub fn integral(&self) -> Vector3<T> {

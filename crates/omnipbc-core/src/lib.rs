@@ -57,7 +57,9 @@ pub use controller::{ControlOutput, Controller, EnergyShaping, Measurement};
 pub use io::{sample, Actuator, Sample, Sensor, VoltageLimit};
 pub use kinematic::Kinematic;
 pub use model::{AxisPoles, Model};
-pub use params::{BackEmf, ContactRadius, MotorParams, ParamError, RobotParams};
+pub use params::{
+    BackEmf, ContactRadius, MotorParams, MotorSpec, ParamError, RobotParams, RobotSpec,
+};
 pub use real::Real;
 pub use trajectory::{Heading, Path, RefSample, Reference, Trajectory};
 

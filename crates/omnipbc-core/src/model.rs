@@ -39,30 +39,28 @@ pub struct AxisPoles<T> {
 }
 
 impl<T: Real> Model<T> {
-    /// Derives beta0, beta1, beta2 (Table 1) and the matrices of eq. (5).
+    /// Derives beta0, beta1, beta2 (Table 1) and the matrices of eq. (5). The parameters
+    /// are valid by construction ([`RobotParams`]), so this returns `Ok` for every value;
+    /// the `Result` stays so that a later check on the derived constants is not a breaking
+    /// change.
     pub fn new(params: RobotParams<T>) -> Result<Self, ParamError> {
-        let p = RobotParams::new(
-            params.mass,
-            params.inertia,
-            params.wheel_radius,
-            params.contact,
-            params.motor,
-        )?;
-        let m = p.motor;
-        let n = m.gear_ratio;
-        let r = p.wheel_radius;
-        let kb = m.back_emf.volt_second_per_rad();
+        let p = params;
+        let m = *p.motor();
+        let n = m.gear_ratio();
+        let r = p.wheel_radius();
+        let kb = m.back_emf_constant();
         let n2_r2 = n * n / (r * r);
-        let beta0 = n2_r2 * m.rotor_inertia; // Table 1
-        let beta1 = n2_r2 * (m.viscous_friction + m.torque_constant * kb / m.armature_resistance); // Table 1
-        let beta2 = n * m.torque_constant / (r * m.armature_resistance); // Table 1
-        let l0 = p.contact.mean();
+        let beta0 = n2_r2 * m.rotor_inertia(); // Table 1
+        let beta1 =
+            n2_r2 * (m.viscous_friction() + m.torque_constant() * kb / m.armature_resistance()); // Table 1
+        let beta2 = n * m.torque_constant() / (r * m.armature_resistance()); // Table 1
+        let l0 = p.contact_radius();
         let three = T::lit(3.0);
         let three_halves = T::lit(1.5);
         let m_diag = Vector3::new(
-            (three_halves * beta0 + p.mass) / beta2,
-            (three_halves * beta0 + p.mass) / beta2,
-            (three * beta0 * l0 * l0 + p.inertia) / beta2,
+            (three_halves * beta0 + p.mass()) / beta2,
+            (three_halves * beta0 + p.mass()) / beta2,
+            (three * beta0 * l0 * l0 + p.inertia()) / beta2,
         ); // eq. (5), M
         let d_diag = Vector3::new(
             three_halves * beta1 / beta2,
@@ -134,7 +132,7 @@ impl<T: Real> Model<T> {
     /// `C_0(theta_dot)` of eq. (3).
     pub fn body_coriolis(&self, theta_dot: T) -> Matrix3<T> {
         let d = self.d_diag;
-        let w = self.params.mass * theta_dot / self.beta2;
+        let w = self.params.mass() * theta_dot / self.beta2;
         let z = T::zero();
         Matrix3::new(d.x, -w, z, w, d.y, z, z, z, d.z)
     }

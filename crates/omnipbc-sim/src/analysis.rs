@@ -7,7 +7,7 @@
 //! - settling time (2 %): `t_s = ln(1 / 0.02) / sigma`, the time in which the envelope
 //!   `exp(-sigma t)` of the slow mode falls to 2 % of its initial value.
 
-use omnipbc_core::{model::axis_poles, AxisPoles, BackEmf, Model, RobotParams};
+use omnipbc_core::{model::axis_poles, AxisPoles, BackEmf, Model, ParamError, RobotParams};
 
 /// A controller kind's closed loop on the nominal plant of eq. (5) at constant heading
 /// (`C = 0`, `B B^-1 = I`, so the axes decouple), written as a linear system per axis. Each
@@ -322,26 +322,34 @@ pub fn design(model: &Model<f64>, kp: &[f64; 3], kd: &[f64; 3], target: Target) 
 /// D's two parts per unit of `n^2 / r^2` (Remark 1): viscous friction `b_0` and the back-EMF
 /// term `k_t k_b / R_a`, both N m s/rad at the motor shaft.
 pub fn damping_parts(p: &RobotParams<f64>) -> (f64, f64) {
-    let kb = p.motor.back_emf.volt_second_per_rad();
+    let kb = p.motor().back_emf().volt_second_per_rad();
     (
-        p.motor.viscous_friction,
-        p.motor.torque_constant * kb / p.motor.armature_resistance,
+        p.motor().viscous_friction(),
+        p.motor().torque_constant() * kb / p.motor().armature_resistance(),
     )
 }
 
-/// The robot with another gear ratio and wheel radius (everything else equal).
-pub fn with_drive(p: &RobotParams<f64>, gear_ratio: f64, wheel_radius: f64) -> RobotParams<f64> {
-    let mut q = *p;
+/// The robot with another gear ratio and wheel radius (everything else equal), validated
+/// again.
+pub fn with_drive(
+    p: &RobotParams<f64>,
+    gear_ratio: f64,
+    wheel_radius: f64,
+) -> Result<RobotParams<f64>, ParamError> {
+    let mut q = p.spec();
     q.motor.gear_ratio = gear_ratio;
     q.wheel_radius = wheel_radius;
-    q
+    RobotParams::try_from(q)
 }
 
-/// The robot with another back-EMF constant.
-pub fn with_back_emf(p: &RobotParams<f64>, back_emf: BackEmf<f64>) -> RobotParams<f64> {
-    let mut q = *p;
+/// The robot with another back-EMF constant, validated again.
+pub fn with_back_emf(
+    p: &RobotParams<f64>,
+    back_emf: BackEmf<f64>,
+) -> Result<RobotParams<f64>, ParamError> {
+    let mut q = p.spec();
     q.motor.back_emf = back_emf;
-    q
+    RobotParams::try_from(q)
 }
 
 /// One point of the damping analysis (Remark 1): the robot with gear ratio `n` and wheel
@@ -374,7 +382,7 @@ pub fn damping_point(
     wheel_radius: f64,
     target_zeta: f64,
 ) -> Option<DampingPoint> {
-    let q = with_drive(p, gear_ratio, wheel_radius);
+    let q = with_drive(p, gear_ratio, wheel_radius).ok()?;
     let model = Model::new(q).ok()?;
     let (visc, emf) = damping_parts(&q);
     let d = model.damping_diag();
@@ -407,9 +415,9 @@ pub fn damping_crossing(
 ) -> Option<f64> {
     let f = |x: f64| -> Option<f64> {
         let (n, r) = if vary_gear_ratio {
-            (x, p.wheel_radius)
+            (x, p.wheel_radius())
         } else {
-            (p.motor.gear_ratio, x)
+            (p.motor().gear_ratio(), x)
         };
         Some(damping_point(p, kp, n, r, target_zeta)?.damping_ratio[axis] - target_zeta)
     };
@@ -503,7 +511,8 @@ mod tests {
         let p = with_back_emf(
             &RobotParams::paper(),
             BackEmf::SpeedConstantRpmPerVolt(330.0),
-        );
+        )
+        .expect("330 rpm/V is valid");
         let model = Model::new(p).expect("paper parameters");
         let d = model.damping_diag();
         assert!(
@@ -558,7 +567,7 @@ pose = [{}, {}, {}]
     #[test]
     fn recommended_kd_achieves_the_target_in_simulation() {
         let n = 5.0; // a nearly direct drive: zeta about 0.15 without injection
-        let p = with_drive(&RobotParams::paper(), n, 0.06);
+        let p = with_drive(&RobotParams::paper(), n, 0.06).expect("valid");
         let model = Model::new(p).expect("valid");
         let target = 0.5;
         let sheet = design(&model, &[20.0; 3], &[0.0; 3], Target::DampingRatio(target));
@@ -592,22 +601,22 @@ pose = [{}, {}, {}]
     #[test]
     fn damping_against_remark_1_and_the_crossing_cubic() {
         let p = RobotParams::<f64>::paper();
-        let mo = p.motor;
-        let kb = mo.back_emf.volt_second_per_rad();
-        let l0 = p.contact.mean();
+        let mo = p.motor();
+        let kb = mo.back_emf().volt_second_per_rad();
+        let l0 = p.contact().mean();
         for (n, r) in [(185.7, 0.06), (10.0, 0.06), (50.0, 0.1), (400.0, 0.03)] {
             let pt = damping_point(&p, &[20.0; 3], n, r, 1.0).expect("valid");
-            let k = n * mo.armature_resistance / (r * mo.torque_constant)
-                * (mo.viscous_friction + mo.torque_constant * kb / mo.armature_resistance);
+            let k = n * mo.armature_resistance() / (r * mo.torque_constant())
+                * (mo.viscous_friction() + mo.torque_constant() * kb / mo.armature_resistance());
             assert!(close(pt.d[0], 1.5 * k, 1e-12));
             assert!(close(pt.d[2], 3.0 * l0 * l0 * k, 1e-12));
         }
         let kp = 20.0;
-        let r = p.wheel_radius;
-        let ra_kt = mo.armature_resistance / mo.torque_constant;
-        let a = 1.5 * (mo.viscous_friction * ra_kt + kb) / r;
-        let c1 = 1.5 * mo.rotor_inertia * ra_kt / r;
-        let c0 = p.mass * r * ra_kt;
+        let r = p.wheel_radius();
+        let ra_kt = mo.armature_resistance() / mo.torque_constant();
+        let a = 1.5 * (mo.viscous_friction() * ra_kt + kb) / r;
+        let c1 = 1.5 * mo.rotor_inertia() * ra_kt / r;
+        let c0 = p.mass() * r * ra_kt;
         let n_star = damping_crossing(&p, &[kp; 3], 0, 1.0, true, 1.0, 185.7).expect("crosses");
         let cubic = a * a * n_star.powi(3) - 4.0 * kp * (c1 * n_star * n_star + c0);
         assert!(

@@ -79,9 +79,9 @@ impl Odometry {
     pub fn new(model: &Model<f64>, encoder: Option<&EncoderSpec>, period: f64) -> Self {
         Odometry {
             period,
-            wheel_radius: model.params().wheel_radius,
+            wheel_radius: model.params().wheel_radius(),
             body_from_rim: model.input_inverse(0.0).transpose(),
-            encoders: encoder.map(|e| Encoders::new(e, model.params().motor.gear_ratio)),
+            encoders: encoder.map(|e| Encoders::new(e, model.params().motor().gear_ratio())),
             q_hat: Vector3::zeros(),
             last_phi: Vector3::zeros(),
             started: false,

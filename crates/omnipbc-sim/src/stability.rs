@@ -197,9 +197,9 @@ mod tests {
     fn heavier_plant_gives_the_expected_residual() {
         let s = continuous_paper();
         let nominal = Model::new(s.robot).expect("valid");
-        let mut heavy = RobotParams::paper();
+        let mut heavy = RobotParams::paper().spec();
         heavy.mass = 40.0;
-        let plant = Model::new(heavy).expect("valid");
+        let plant = Model::new(RobotParams::try_from(heavy).expect("valid")).expect("valid");
         let kp = Vector3::from(s.controller.law.spec().kp());
         let mut ctrl = EnergyShaping::passivity(nominal, kp);
         let q0 = Vector3::from(s.initial_pose.expect("pose"));

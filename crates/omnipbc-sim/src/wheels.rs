@@ -214,7 +214,7 @@ impl WheelsPlant {
     /// The plant for `model` with the contact law `contact` and the optional physics `options`.
     pub fn new(model: Model<f64>, contact: Contact, options: WheelsOptions) -> Self {
         let p = *model.params();
-        let body = Matrix3::from_diagonal(&Vector3::new(p.mass, p.mass, p.inertia));
+        let body = Matrix3::from_diagonal(&Vector3::new(p.mass(), p.mass(), p.inertia()));
         let b0 = model.body_input();
         let l0 = model.l0();
         let mut a = [Matrix3::zeros(); 8];
@@ -240,9 +240,9 @@ impl WheelsPlant {
                 None => unreachable!("the wheels plant's mass matrix is positive definite"),
             };
         }
-        let m = p.motor;
-        let r = p.wheel_radius;
-        let n = m.gear_ratio;
+        let m = p.motor();
+        let r = p.wheel_radius();
+        let n = m.gear_ratio();
         WheelsPlant {
             model,
             contact,
@@ -252,12 +252,12 @@ impl WheelsPlant {
             mass,
             radii,
             body_inv: Matrix3::from_diagonal(&Vector3::new(
-                1.0 / p.mass,
-                1.0 / p.mass,
-                1.0 / p.inertia,
+                1.0 / p.mass(),
+                1.0 / p.mass(),
+                1.0 / p.inertia(),
             )),
-            beta1_mech: n * n * m.viscous_friction / (r * r),
-            force_per_amp: n * m.torque_constant / r,
+            beta1_mech: n * n * m.viscous_friction() / (r * r),
+            force_per_amp: n * m.torque_constant() / r,
             emf_per_speed: model.back_emf_constant() * n / r,
         }
     }
@@ -325,7 +325,7 @@ impl WheelsPlant {
 
     /// What encoders on the motor shafts see, as wheel angles: `phi + delta / r`.
     pub fn encoder_angles(&self, x: &WheelsState) -> Vector3<f64> {
-        let r = self.model.params().wheel_radius;
+        let r = self.model.params().wheel_radius();
         Vector3::from_fn(|i, _| x[WHEEL_ANGLE + i] + x[GAP + i] / r)
     }
 
@@ -523,13 +523,13 @@ impl WheelsPlant {
                 }
             }
         }
-        let coriolis = Vector3::new(-p.mass * w * vb.y, p.mass * w * vb.x, 0.0);
+        let coriolis = Vector3::new(-p.mass() * w * vb.y, p.mass() * w * vb.x, 0.0);
         let rhs = a * f - coriolis + self.disturbance_body(t, x[THETA]);
         // A pinned wheel's rotor does not turn, so it adds no inertia to the body:
         // diag(m, m, I_v) + beta0 sum over the turning wheels of a_j a_j^T.
         let pinned_inv;
         let m_inv = if pinned {
-            let mut mass = Matrix3::from_diagonal(&Vector3::new(p.mass, p.mass, p.inertia));
+            let mut mass = Matrix3::from_diagonal(&Vector3::new(p.mass(), p.mass(), p.inertia()));
             for j in 0..3 {
                 if !mode.pinned[j] {
                     let aj = a.column(j);
@@ -631,7 +631,7 @@ impl WheelsPlant {
                 }
             }
         }
-        let coriolis = Vector3::new(-p.mass * w * vb.y, p.mass * w * vb.x, 0.0);
+        let coriolis = Vector3::new(-p.mass() * w * vb.y, p.mass() * w * vb.x, 0.0);
         let rhs = a * gear - coriolis + self.disturbance_body(t, x[THETA]);
         Accel {
             body: self.body_inv * rhs,
@@ -677,7 +677,7 @@ impl Plant for WheelsPlant {
         if self.options.armature_inductance.is_some() {
             // Start from the steady current of zero voltage (i = -k_b omega / R_a), so that the
             // electrical state agrees with the initial velocity.
-            let ra = self.model.params().motor.armature_resistance;
+            let ra = self.model.params().motor().armature_resistance();
             let v = self.rim_speeds(&x, self.contact_mode(&x));
             for i in 0..3 {
                 x[CURRENT + i] = -self.emf_per_speed * v[i] / ra;
@@ -800,7 +800,7 @@ impl Plant for WheelsPlant {
         let v = self.mode_rim_speeds(x, mode);
         let driven = self.mode_driven_speeds(x, mode);
         if let Some(la) = self.options.armature_inductance {
-            let ra = p.motor.armature_resistance;
+            let ra = p.motor().armature_resistance();
             for i in 0..3 {
                 dx[CURRENT + i] =
                     (u[i] - ra * x[CURRENT + i] - self.emf_per_speed * driven[i]) / la;
@@ -819,7 +819,7 @@ impl Plant for WheelsPlant {
         dx[VELOCITY] = c * vb_dot.x - s * vb_dot.y - w * x[VELOCITY + 1];
         dx[VELOCITY + 1] = s * vb_dot.x + c * vb_dot.y + w * x[VELOCITY];
         dx[THETA_DOT] = vb_dot.z;
-        let r = p.wheel_radius;
+        let r = p.wheel_radius();
         for i in 0..3 {
             dx[WHEEL_ANGLE + i] = v[i] / r;
         }

@@ -96,7 +96,7 @@ fn run_wheels(s: &Scenario, replay: Option<Replay>) -> (Vec<[i64; 3]>, Vec<Recor
             Some(&encoder),
             s.controller.timing.row_interval(),
         )),
-        twin: Encoders::new(&encoder, s.robot.motor.gear_ratio),
+        twin: Encoders::new(&encoder, s.robot.motor().gear_ratio()),
         counts: Vec::new(),
     };
     let mut actuator = Driver::new(s.voltage_limit, &s.driver);
@@ -138,7 +138,7 @@ pub fn record() -> Recorded {
     else {
         panic!("paper-experiment reads encoders")
     };
-    let counts_per_rev = encoder.counts_per_wheel_revolution(s.robot.motor.gear_ratio);
+    let counts_per_rev = encoder.counts_per_wheel_revolution(s.robot.motor().gear_ratio());
     let (counts, records) = run_wheels(&s, None);
     Recorded {
         scenario: s,
@@ -184,7 +184,7 @@ fn the_firmware_replays_the_simulators_encoder_counts() {
     let mut q = r.records[0].q;
     for k in 1..r.counts.len() {
         let rim = Vector3::from_fn(|i, _| (r.counts[k][i] - r.counts[k - 1][i]) as f64)
-            * (rad_per_count * r.model.params().wheel_radius / ts);
+            * (rad_per_count * r.model.params().wheel_radius() / ts);
         let q_dot = Model::world_from_body(q.z) * (body_from_rim * rim);
         q += q_dot * ts;
         let m = &r.records[k].measurement;

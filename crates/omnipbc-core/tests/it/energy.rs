@@ -226,7 +226,7 @@ fn per_wheel_lyapunov_is_eq_10_on_its_mass_matrix() {
     let pw = PerWheelModel::new(&m, l).unwrap();
     let s3 = 3f64.sqrt() / 2.0;
     let a = Matrix3::new(-0.5, -0.5, 1.0, s3, -s3, 0.0, l[0], l[1], l[2]);
-    let mb = Matrix3::from_diagonal(&Vector3::new(p.mass, p.mass, p.inertia))
+    let mb = Matrix3::from_diagonal(&Vector3::new(p.mass(), p.mass(), p.inertia()))
         + a * a.transpose() * m.beta0();
     let theta: f64 = 0.7;
     let (s, c) = theta.sin_cos();

@@ -64,10 +64,10 @@ fn per_wheel_model_matches_the_body_equation() {
     let h = 0.5;
     let s = 3f64.sqrt() / 2.0;
     let a = Matrix3::new(-h, -h, 1.0, s, -s, 0.0, l[0], l[1], l[2]);
-    let mb = Matrix3::from_diagonal(&Vector3::new(p.mass, p.mass, p.inertia))
+    let mb = Matrix3::from_diagonal(&Vector3::new(p.mass(), p.mass(), p.inertia()))
         + a * a.transpose() * m.beta0();
     let v = rot(q.z).transpose() * q_dot;
-    let rhs = a * u * m.beta2() - (a * a.transpose() * m.beta1() + j() * (p.mass * q_dot.z)) * v;
+    let rhs = a * u * m.beta2() - (a * a.transpose() * m.beta1() + j() * (p.mass() * q_dot.z)) * v;
     let v_dot = mb.try_inverse().unwrap() * rhs;
     let q_ddot = rot(q.z) * v_dot + rot(q.z) * j() * v * q_dot.z;
     assert_relative_eq!(
@@ -195,7 +195,7 @@ fn p_regulator_is_remark_4() {
 #[test]
 fn kinematic_wheel_speeds() {
     let m = model();
-    let r = m.params().wheel_radius;
+    let r = m.params().wheel_radius();
     let k = Kinematic::new(&m, Vector3::new(1.0, 1.0, 1.0), 0.0, 0.0, 1.0, 10.0, 0.01);
     let spin = k.wheel_speeds(0.3, &Vector3::new(0.0, 0.0, 1.0));
     assert_relative_eq!(spin, Vector3::repeat(m.l0() / r), epsilon = 1e-12);

@@ -73,8 +73,8 @@ pub(crate) fn wheels_model(
     backlash: Option<&RawBacklash>,
     robot: &RobotParams<f64>,
 ) -> Result<PlantModel, ScenarioError> {
-    let r = robot.wheel_radius;
-    let rim_per_shaft_torque = robot.motor.gear_ratio / r;
+    let r = robot.wheel_radius();
+    let rim_per_shaft_torque = robot.motor().gear_ratio() / r;
     let contact = match contact.unwrap_or("average") {
         "average" => {
             ctx.absent(
@@ -203,7 +203,7 @@ pub(crate) fn check_stiff_step(
         return Ok(());
     };
     if let Some(la) = options.armature_inductance {
-        let tau = la / robot.motor.armature_resistance;
+        let tau = la / robot.motor().armature_resistance();
         if step > tau {
             return Err(ctx.invalid(
                 "plant.step",
@@ -215,14 +215,14 @@ pub(crate) fn check_stiff_step(
         }
     }
     if let Some(b) = options.backlash {
-        let m = robot.motor;
-        let r = robot.wheel_radius;
-        let beta0 = m.gear_ratio * m.gear_ratio * m.rotor_inertia / (r * r);
-        let l_max = match robot.contact {
+        let m = robot.motor();
+        let r = robot.wheel_radius();
+        let beta0 = m.gear_ratio() * m.gear_ratio() * m.rotor_inertia() / (r * r);
+        let l_max = match robot.contact() {
             ContactRadius::Single(l) => l,
             ContactRadius::Dual { outer, .. } => outer,
         };
-        let inv_mass = 1.0 / beta0 + 1.0 / robot.mass + l_max * l_max / robot.inertia;
+        let inv_mass = 1.0 / beta0 + 1.0 / robot.mass() + l_max * l_max / robot.inertia();
         let rate = (b.stiffness * inv_mass).sqrt().max(b.damping * inv_mass);
         if step * rate > 1.0 {
             return Err(ctx.invalid(

@@ -3,7 +3,7 @@
 //! Every error names the file, the key path, the value found and what is expected. Unknown
 //! keys are errors, and so are keys that the chosen `kind` does not use.
 
-use omnipbc_core::params::{BackEmf, ContactRadius, MotorParams, ParamError, RobotParams};
+use omnipbc_core::params::{BackEmf, ContactRadius, MotorSpec, ParamError, RobotParams, RobotSpec};
 use omnipbc_core::{Heading, Model, Path, Reference};
 use serde::{Deserialize, Deserializer};
 use std::collections::BTreeMap;
@@ -714,12 +714,12 @@ fn robot_params(raw_robot: &RawRobot, ctx: &Ctx<'_>) -> Result<RobotParams<f64>,
             ))
         }
     };
-    RobotParams::new(
-        r.mass,
-        r.inertia,
-        r.wheel_radius,
+    RobotParams::try_from(RobotSpec {
+        mass: r.mass,
+        inertia: r.inertia,
+        wheel_radius: r.wheel_radius,
         contact,
-        MotorParams {
+        motor: MotorSpec {
             rotor_inertia: m.rotor_inertia,
             viscous_friction: m.viscous_friction,
             torque_constant: m.torque_constant,
@@ -727,7 +727,7 @@ fn robot_params(raw_robot: &RawRobot, ctx: &Ctx<'_>) -> Result<RobotParams<f64>,
             armature_resistance: m.armature_resistance,
             gear_ratio: m.gear_ratio,
         },
-    )
+    })
     .map_err(|e| map_param(ctx, e))
 }
 

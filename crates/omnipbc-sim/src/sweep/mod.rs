@@ -518,8 +518,8 @@ mod tests {
         for i in 0..4 {
             let s = prep.scenario(i).expect("valid");
             let p = prep.points()[i].clone();
-            assert_eq!(s.true_robot.expect("plant.true").mass, p[0]);
-            assert_eq!(s.robot.mass, 33.0);
+            assert_eq!(s.true_robot.expect("plant.true").mass(), p[0]);
+            assert_eq!(s.robot.mass(), 33.0);
             assert_eq!(s.controller.law.spec().kp()[0], p[1]);
         }
     }

@@ -2,8 +2,8 @@
 
 use nalgebra::Vector3;
 use omnipbc_core::{
-    BackEmf, ContactRadius, ControlOutput, Controller, Measurement, Model, MotorParams, RefSample,
-    RobotParams,
+    BackEmf, ContactRadius, ControlOutput, Controller, Measurement, Model, MotorParams, MotorSpec,
+    RefSample, RobotParams,
 };
 use omnipbc_core::{Heading, Path, Reference};
 use omnipbc_sim::plant::Plant;
@@ -41,14 +41,15 @@ pub(crate) fn params() -> RobotParams<f64> {
             inner: D_IN,
             outer: D_OUT,
         },
-        MotorParams {
+        MotorParams::new(MotorSpec {
             rotor_inertia: I0,
             viscous_friction: B0,
             torque_constant: KT,
             back_emf: BackEmf::SpeedConstantRpmPerVolt(KN),
             armature_resistance: RA,
             gear_ratio: N,
-        },
+        })
+        .expect("the paper's motor is valid"),
     )
     .expect("the paper's parameters are valid")
 }
