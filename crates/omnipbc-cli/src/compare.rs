@@ -14,6 +14,7 @@ use omnipbc_sim::metrics::tracking_error;
 use omnipbc_sim::report::{self, Run};
 use omnipbc_sim::scenario::{ControllerSpec, Descriptor, RawGains};
 use omnipbc_sim::sim::Record;
+use omnipbc_sim::summary::RunSummary;
 use omnipbc_sim::text::quoted_path;
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -83,13 +84,18 @@ fn ripple_filter() -> String {
     )
 }
 
-fn gains_doc(spec: &ControllerSpec, source: GainSource, model: &Model<f64>, run: &Run) -> GainsDoc {
+fn gains_doc(
+    spec: &ControllerSpec,
+    source: GainSource,
+    model: &Model<f64>,
+    summary: &RunSummary,
+) -> GainsDoc {
     GainsDoc {
         controller: spec.law.name(),
         source,
         gains: spec.law.spec().values(model),
-        complete: run.failure.is_none(),
-        failure: run
+        complete: summary.complete,
+        failure: summary
             .failure
             .as_ref()
             .map(|f| format!("t = {} s: {}", f.t, f.cause)),
@@ -164,7 +170,7 @@ fn write_csv(path: &Path, rows: &[CompareRow]) -> Result<(), String> {
 
 fn overlay<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
-    runs: &[Run],
+    runs: &[&Run],
     voltages: bool,
 ) -> Result<()> {
     root.fill(&WHITE).map_err(plots::err)?;
@@ -248,7 +254,7 @@ fn overlay<DB: DrawingBackend>(
 }
 
 struct Overlay<'a> {
-    runs: &'a [Run],
+    runs: &'a [&'a Run],
     voltages: bool,
 }
 
@@ -261,7 +267,7 @@ impl plots::Drawing for Overlay<'_> {
     }
 }
 
-fn write_plots(dir: &Path, runs: &[Run]) -> Result<()> {
+fn write_plots(dir: &Path, runs: &[&Run]) -> Result<()> {
     crate::plots::guarded("the comparison", || {
         plots::register_font()?;
         for (name, voltages) in [("errors", false), ("voltages", true)] {
@@ -271,20 +277,26 @@ fn write_plots(dir: &Path, runs: &[Run]) -> Result<()> {
     })
 }
 
-fn write_all(dir: &Path, doc: &CompareDoc<'_>, runs: &[Run], plot: bool) -> Result<(), String> {
+fn write_all(
+    dir: &Path,
+    doc: &CompareDoc<'_>,
+    done: &[(Run, RunSummary)],
+    plot: bool,
+) -> Result<(), String> {
     fs::write(dir.join("comparison.md"), markdown(doc))
         .map_err(|e| format!("comparison.md: {e}"))?;
     write_csv(&dir.join("comparison.csv"), &doc.rows)?;
     let json = serde_json::to_string_pretty(doc).map_err(|e| format!("comparison.json: {e}"))?;
     fs::write(dir.join("comparison.json"), json + "\n")
         .map_err(|e| format!("comparison.json: {e}"))?;
-    for run in runs {
-        let sub = dir.join(run.scenario.controller.law.name());
+    for (run, summary) in done {
+        let sub = dir.join(summary.controller);
         fs::create_dir(&sub).map_err(|e| format!("{}: {e}", sub.display()))?;
-        write_files(&sub, run, false)?;
+        write_files(&sub, run, summary, false)?;
     }
     if plot {
-        write_plots(dir, runs).map_err(|e| format!("{e:#}"))?;
+        let runs: Vec<&Run> = done.iter().map(|(run, _)| run).collect();
+        write_plots(dir, &runs).map_err(|e| format!("{e:#}"))?;
     }
     Ok(())
 }
@@ -300,16 +312,16 @@ pub fn compare(
     let kinds = parse_controllers(controllers)?;
     let dir = OutDir::claim(out, force, crate::outdir::Mode::Replace, &[file])?;
     let model = scenario.model;
-    let windows = compare::windows(&scenario);
-    let mut runs = Vec::new();
+    let mut done = Vec::new();
     let mut gains = Vec::new();
     let mut rows = Vec::new();
     for k in &kinds {
         let (spec, source) = compare::spec_for(&scenario, &model, k);
         let run = report::run(&compare::with_controller(&scenario, spec));
-        gains.push(gains_doc(&spec, source, &model, &run));
-        rows.extend(compare::rows(&run, &windows));
-        runs.push(run);
+        let summary = run.metrics();
+        gains.push(gains_doc(&spec, source, &model, &summary));
+        rows.extend(compare::rows(&summary));
+        done.push((run, summary));
     }
     // Rows grouped by window, then in the order of --controllers.
     rows.sort_by(|a, b| a.start.total_cmp(&b.start).then(a.end.total_cmp(&b.end)));
@@ -325,7 +337,7 @@ pub fn compare(
         rows,
     };
     let staging = dir.staging()?;
-    if let Err(e) = write_all(staging.path(), &doc, &runs, plot) {
+    if let Err(e) = write_all(staging.path(), &doc, &done, plot) {
         return Err(Failure::Run(format!("writing the results failed: {e}")));
     }
     let failed: Vec<String> = doc

@@ -5,6 +5,7 @@ use crate::outdir::OutDir;
 use crate::{run_plots, Failure};
 use omnipbc_sim::report::{self, Run};
 use omnipbc_sim::scenario::Scenario;
+use omnipbc_sim::summary::RunSummary;
 use omnipbc_sim::text::{quoted, quoted_path};
 use std::fs;
 use std::path::Path;
@@ -18,14 +19,18 @@ pub fn load(file: &Path) -> Result<Scenario, Failure> {
     Ok(s)
 }
 
-pub(crate) fn write_files(dir: &Path, run: &Run, plot: bool) -> Result<(), String> {
+pub(crate) fn write_files(
+    dir: &Path,
+    run: &Run,
+    summary: &RunSummary,
+    plot: bool,
+) -> Result<(), String> {
     let csv_path = dir.join("timeseries.csv");
     let f = fs::File::create(&csv_path).map_err(|e| format!("{}: {e}", csv_path.display()))?;
     run.write_timeseries(std::io::BufWriter::new(f))
         .map_err(|e| format!("{}: {e}", csv_path.display()))?;
     let json_path = dir.join("metrics.json");
-    let doc =
-        serde_json::to_string_pretty(&run.metrics()).map_err(|e| format!("metrics.json: {e}"))?;
+    let doc = serde_json::to_string_pretty(summary).map_err(|e| format!("metrics.json: {e}"))?;
     fs::write(&json_path, doc + "\n").map_err(|e| format!("{}: {e}", json_path.display()))?;
     if plot {
         if let Err(e) = run_plots::write_all(dir, run) {
@@ -44,7 +49,8 @@ pub fn run(file: &Path, out: &Path, force: bool, plot: bool) -> Result<(), Failu
     let scenario = load(file)?;
     let dir = OutDir::claim(out, force, crate::outdir::Mode::Replace, &[file])?;
     let run = report::run(&scenario);
-    if let Some(st) = run.metrics().stability.filter(|st| !st.identity_holds) {
+    let summary = run.metrics();
+    if let Some(st) = summary.stability.filter(|st| !st.identity_holds) {
         eprintln!(
             "note: {}: the eq. (12) residual |dV/dt + e'^T (D + K_d) e'| exceeds round-off: max {:.3e}, relative {:.3e} > {:.0e} (the plant differs from the controller's model, or the voltage limit acted)",
             quoted_path(file),
@@ -53,8 +59,7 @@ pub fn run(file: &Path, out: &Path, force: bool, plot: bool) -> Result<(), Failu
             omnipbc_sim::metrics::ROUND_OFF_RELATIVE
         );
     }
-    let metrics = run.metrics();
-    if let Some(p) = metrics.passivity.filter(|p| !p.inequality_holds) {
+    if let Some(p) = summary.passivity.filter(|p| !p.inequality_holds) {
         eprintln!(
             "note: {}: the passivity inequality of eq. (9) fails: the storage rose {:.3e} J above the supplied energy (at t = {:.3} s; tolerance {:.3e} J): the plant has an energy source",
             quoted_path(file),
@@ -64,7 +69,7 @@ pub fn run(file: &Path, out: &Path, force: bool, plot: bool) -> Result<(), Failu
         );
     }
     let staging = dir.staging()?;
-    if let Err(e) = write_files(staging.path(), &run, plot) {
+    if let Err(e) = write_files(staging.path(), &run, &summary, plot) {
         return Err(Failure::Run(format!("writing the results failed: {e}")));
     }
     match &run.failure {
@@ -73,7 +78,7 @@ pub fn run(file: &Path, out: &Path, force: bool, plot: bool) -> Result<(), Failu
             if let Some(note) = dir.stale_partial() {
                 eprintln!("{note}");
             }
-            let m = run.metrics();
+            let m = &summary;
             println!(
                 "{}: {} samples, max translation error {:.3e} m, max heading error {:.3e} rad, max |u| {:.2} V -> {}",
                 quoted(&scenario.name),

@@ -10,12 +10,12 @@
 //! `a_i` is the slow root of `M_i s^2 + D_i s + K_p,i` (about 0.138 1/s on x, y and 1.96 1/s
 //! on theta for the paper's robot). docs/comparison.md justifies the choice.
 
-use crate::metrics::{error_metrics, tracking_error};
-use crate::report::Run;
+use crate::metrics::{tracking_error, ErrorMetrics};
 use crate::scenario::kinds::{passivity, Descriptor, Kind, Matched, KINDS};
 use crate::scenario::{ControllerSpec, Scenario};
 use crate::sim::Record;
 use crate::sim::Timing;
+use crate::summary::{RunSummary, VoltageMetrics};
 use nalgebra::Vector3;
 use omnipbc_core::Model;
 use serde::Serialize;
@@ -25,10 +25,10 @@ pub use crate::scenario::kinds::computed_torque::{
     matched_computed_torque_rate, velocity_step_peak,
 };
 
+pub use crate::summary::{high_pass, RIPPLE_CUTOFF_HZ};
+
 /// The paper's `K_p`.
 pub const PAPER_KP: [f64; 3] = [20.0; 3];
-/// Cut-off of the first-order high-pass filter that defines voltage ripple, Hz.
-pub const RIPPLE_CUTOFF_HZ: f64 = 5.0;
 
 /// The kinds compared when `--controllers` is not given, comma-separated: those of the
 /// registry marked so (every kind but `p-regulator`, a regulator).
@@ -132,77 +132,50 @@ pub struct CompareRow {
     pub voltage_ripple_v: f64,
 }
 
-/// The first-order high-pass filter `y_k = alpha (y_k-1 + u_k - u_k-1)`,
-/// `alpha = tau / (tau + dt)`, `tau = 1 / (2 pi f_c)` (the discretised RC filter), applied to
-/// each wheel's applied voltage over the whole run from `y_0 = 0`.
-pub fn high_pass(records: &[Record], cutoff_hz: f64) -> Vec<Vector3<f64>> {
-    let mut out = Vec::with_capacity(records.len());
-    let tau = 1.0 / (std::f64::consts::TAU * cutoff_hz);
-    let mut y = Vector3::zeros();
-    for (k, r) in records.iter().enumerate() {
-        if k > 0 {
-            let dt = r.t - records[k - 1].t;
-            let alpha = tau / (tau + dt);
-            y = (y + r.u - records[k - 1].u) * alpha;
+impl CompareRow {
+    /// The row of `controller` over `[start, end]`.
+    fn new(
+        controller: &'static str,
+        start: f64,
+        end: f64,
+        m: &ErrorMetrics,
+        v: &VoltageMetrics,
+    ) -> Self {
+        CompareRow {
+            controller,
+            start,
+            end,
+            max_translation_error_m: m.max_translation_error_m,
+            rms_translation_error_m: m.rms_translation_error_m,
+            max_heading_error_rad: m.max_heading_error_rad,
+            rms_heading_error_rad: m.rms_heading_error_rad,
+            max_abs_voltage_v: m.max_abs_voltage_v,
+            control_effort_v2s: v.control_effort_v2s,
+            voltage_ripple_v: v.voltage_ripple_v,
         }
-        out.push(y);
     }
-    out
 }
 
-/// The table rows of one run over `windows`.
-pub fn rows(run: &Run, windows: &[[f64; 2]]) -> Vec<CompareRow> {
-    let hp = high_pass(&run.records, RIPPLE_CUTOFF_HZ);
-    let tol = 1e-9;
-    windows
-        .iter()
-        .map(|w| {
-            let m = error_metrics(&run.records, w[0], w[1]);
-            let (mut effort, mut sum2, mut n) = (0.0, 0.0, 0usize);
-            for (k, r) in run.records.iter().enumerate() {
-                if r.t < w[0] - tol || r.t > w[1] + tol {
-                    continue;
-                }
-                // u_k is held on [t_k, t_k+1): the effort of row k is u_k^T u_k (t_k+1 - t_k).
-                if r.t < w[1] - tol {
-                    if let Some(next) = run.records.get(k + 1) {
-                        effort += r.u.norm_squared() * (next.t - r.t);
-                    }
-                }
-                sum2 += hp[k].norm_squared();
-                n += 1;
-            }
-            let nan = f64::NAN;
-            CompareRow {
-                controller: run.scenario.controller.law.name(),
-                start: w[0],
-                end: w[1],
-                max_translation_error_m: m.map_or(nan, |m| m.max_translation_error_m),
-                rms_translation_error_m: m.map_or(nan, |m| m.rms_translation_error_m),
-                max_heading_error_rad: m.map_or(nan, |m| m.max_heading_error_rad),
-                rms_heading_error_rad: m.map_or(nan, |m| m.rms_heading_error_rad),
-                max_abs_voltage_v: m.map_or(nan, |m| m.max_abs_voltage_v),
-                control_effort_v2s: effort,
-                voltage_ripple_v: if n > 0 {
-                    (sum2 / (3 * n) as f64).sqrt()
-                } else {
-                    nan
-                },
-            }
-        })
-        .collect()
-}
-
-/// The windows a comparison reports: the scenario's, and the whole run first.
-pub fn windows(s: &Scenario) -> Vec<[f64; 2]> {
-    let mut w = vec![[0.0, s.duration]];
-    w.extend(
-        s.windows
+/// The table rows of one run, read from its summary: the whole run `[0, duration]` first,
+/// then each of the scenario's windows (but one equal to the whole run).
+pub fn rows(summary: &RunSummary) -> Vec<CompareRow> {
+    let name = summary.controller;
+    let whole = [0.0, summary.duration_s];
+    let mut out = vec![CompareRow::new(
+        name,
+        whole[0],
+        whole[1],
+        &summary.whole,
+        &summary.whole_voltage,
+    )];
+    out.extend(
+        summary
+            .windows
             .iter()
-            .copied()
-            .filter(|x| *x != [0.0, s.duration]),
+            .filter(|w| [w.start, w.end] != whole)
+            .map(|w| CompareRow::new(name, w.start, w.end, &w.metrics, &w.voltage)),
     );
-    w
+    out
 }
 
 /// Translational error norm per record (for plots).

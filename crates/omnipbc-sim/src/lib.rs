@@ -21,6 +21,7 @@ pub mod scenario;
 pub use scenario::checks;
 pub mod sim;
 pub mod stability;
+pub mod summary;
 pub mod sweep;
 pub mod text;
 pub mod wheels;

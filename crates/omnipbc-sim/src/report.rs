@@ -1,19 +1,17 @@
 //! Building a run from a scenario, and writing its CSV and JSON.
 
 use crate::hardware::{Driver, MeasurementSpec};
-pub use crate::metrics::WindowMetrics;
-use crate::metrics::{self, ErrorMetrics, LyapunovSample, StabilityCheck};
+use crate::metrics::{self, LyapunovSample};
 use crate::noise::NoisySensor;
 use crate::odometry::{Odometry, WheelsSensor};
 use crate::plant::NominalPlant;
 use crate::scenario::{PlantModel, Scenario};
 use crate::sim::{self, Record, SimConfig, Stats};
-use crate::stability::{self, PassivityCheck, PassivitySample};
+use crate::stability::{self, PassivitySample};
 use crate::wheels::WheelsPlant;
-use crate::wheels_report::{self, ContactLog, EstimateDoc};
+use crate::wheels_report::ContactLog;
 use nalgebra::Vector3;
 use omnipbc_core::{Model, Trajectory};
-use serde::Serialize;
 use std::io::Write;
 
 /// A finished (or failed) run of a scenario.
@@ -141,57 +139,6 @@ pub fn run(s: &Scenario) -> Run {
     }
 }
 
-/// The JSON document `metrics.json`.
-#[derive(Clone, Debug, Serialize)]
-pub struct MetricsDoc {
-    /// The scenario's `name`.
-    pub scenario: String,
-    #[serde(flatten)]
-    /// The metrics over the whole run (flattened into the top level).
-    pub whole: ErrorMetrics,
-    /// The metrics over each of the scenario's windows.
-    pub windows: Vec<WindowMetrics>,
-    /// The eq. (12) check; `None` for a law without eq. (12) gains.
-    pub stability: Option<StabilityCheck>,
-    /// The passivity inequality of the plant (eq. 9), see [`stability`].
-    pub passivity: Option<PassivityCheck>,
-    /// `V` (eq. 10) row by row: rises counted (issue 18), see [`crate::sampled`].
-    pub stability_along_run: Option<crate::sampled::MonotonicityCheck>,
-    /// Sampled control: eq. (12) at the integrator's sub-steps and the discrete-time
-    /// certificate of the zero-order-hold loop, see [`crate::sampled`].
-    pub sampled_data: Option<crate::sampled::SampledDataCheck>,
-    /// The controller kind.
-    pub controller: &'static str,
-    /// s; 0 for a continuous controller.
-    pub sample_time_s: f64,
-    /// The scenario's duration, s.
-    pub duration_s: f64,
-    /// False for a partial run.
-    pub complete: bool,
-    /// Why the run stopped early, if it did.
-    pub failure: Option<FailureDoc>,
-    /// Located mode changes (contact switches).
-    pub contact_switches: usize,
-    /// Evaluations of the plant's derivative.
-    pub derivative_evaluations: u64,
-    /// Per-wheel switch counts and times (wheels plant).
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub contact: Option<wheels_report::ContactDoc>,
-    /// The same metrics against the pose the controller read (odometry), and the drift of
-    /// that estimate from the true pose; absent when the controller reads the true pose.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub estimate: Option<EstimateDoc>,
-}
-
-#[derive(Clone, Debug, Serialize)]
-/// `metrics.json` key `failure`: why a run stopped early.
-pub struct FailureDoc {
-    /// s, when the run stopped.
-    pub t: f64,
-    /// The reason, as text.
-    pub cause: String,
-}
-
 /// What a column of `timeseries.csv` reads from one row.
 pub struct RowView<'a> {
     /// The record.
@@ -263,65 +210,6 @@ pub const COLUMNS: &[Column] = &[
 ];
 
 impl Run {
-    /// The metrics of this run.
-    pub fn metrics(&self) -> MetricsDoc {
-        let end = self.records.last().map(|r| r.t).unwrap_or(0.0);
-        let empty = ErrorMetrics {
-            max_translation_error_m: f64::NAN,
-            rms_translation_error_m: f64::NAN,
-            max_heading_error_rad: f64::NAN,
-            rms_heading_error_rad: f64::NAN,
-            final_translation_error_m: f64::NAN,
-            final_heading_error_rad: f64::NAN,
-            max_abs_voltage_v: f64::NAN,
-            samples: 0,
-        };
-        let whole = metrics::error_metrics(&self.records, 0.0, end).unwrap_or(empty);
-        let windows = self
-            .scenario
-            .windows
-            .iter()
-            .map(|w| WindowMetrics {
-                start: w[0],
-                end: w[1],
-                metrics: metrics::error_metrics(&self.records, w[0], w[1]).unwrap_or(empty),
-            })
-            .collect();
-        let (stability_along_run, sampled_data) = crate::sampled::for_run(self);
-        MetricsDoc {
-            scenario: self.scenario.name.clone(),
-            whole,
-            windows,
-            stability: if self.scenario.controller.law.spec().eq12_gains().is_some() {
-                metrics::stability_check(&self.lyapunov)
-            } else {
-                None
-            },
-            passivity: stability::passivity_check(&self.passivity),
-            stability_along_run,
-            sampled_data,
-            controller: self.scenario.controller.law.name(),
-            sample_time_s: self.scenario.controller.timing.sample_time(),
-            duration_s: self.scenario.duration,
-            complete: self.failure.is_none(),
-            failure: self.failure.as_ref().map(|f| FailureDoc {
-                t: f.t,
-                cause: f.cause.clone(),
-            }),
-            contact_switches: self.event_times.len(),
-            derivative_evaluations: self.stats.derivative_evaluations,
-            contact: self.contact.as_ref().map(ContactLog::doc),
-            estimate: match self.scenario.measurement {
-                MeasurementSpec::Ideal => None,
-                MeasurementSpec::Odometry { .. } => Some(wheels_report::estimate(
-                    &self.records,
-                    &self.scenario.windows,
-                    empty,
-                )),
-            },
-        }
-    }
-
     /// Writes `timeseries.csv`: one row per record, the columns of [`COLUMNS`] in order.
     pub fn write_timeseries(&self, w: impl Write) -> csv::Result<()> {
         let mut out = csv::Writer::from_writer(w);

@@ -405,3 +405,123 @@ fn sha256_is_the_standard_one() {
         "ba7816bf8f01cfea414140de5dae2223b00361a396177a9cb410ff61f20015ad"
     );
 }
+
+/// The kinds `compare` runs for the golden tables (the default list when the tables were
+/// written; named here so that a new kind does not change them).
+const COMPARED: &str = "passivity,pd-plus,computed-torque,kinematic,contact-aware,adaptive";
+
+/// The golden sweeps: the scenario, the file in its golden directory holding `results.csv`,
+/// and the axes (each run with `--threads 1` and the default seed).
+const SWEEPS: &[(&str, &str, &[&str])] = &[
+    (
+        "paper-circle-nominal",
+        "sweep-kp0-grid.csv",
+        &["--set", "controller.kp[0]=10..30:3"],
+    ),
+    // Every run diverges: `complete` false and `failure_t` filled.
+    (
+        "paper-circle-nominal",
+        "sweep-diverging-grid.csv",
+        &[
+            "--set",
+            "controller.kp[0]=2e5..4e5:2",
+            "--set",
+            "controller.kp[1]=10..20:2",
+        ],
+    ),
+    (
+        "paper-circle-noise",
+        "sweep-mass-lhs.csv",
+        &[
+            "--sample",
+            "plant.true.mass=30..36",
+            "--runs",
+            "3",
+            "--seed-key",
+            "sensor.seed",
+        ],
+    ),
+    (
+        "paper-experiment",
+        "sweep-kp2-grid.csv",
+        &["--set", "controller.kp[2]=5..40:2"],
+    ),
+];
+
+/// `name` in `dir`, as text.
+fn read(dir: &Path, name: &str) -> String {
+    let p = dir.join(name);
+    std::fs::read_to_string(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
+}
+
+/// `omnipbc compare` of every scenario gives the golden `comparison.{json,csv,md}` byte for
+/// byte, and each kind's `metrics.json` as [`metrics_differences`] allows.
+#[test]
+fn every_scenario_reproduces_its_golden_comparison() {
+    let mut failures = Vec::new();
+    for stem in stems(&golden_dir(), None) {
+        let golden = golden_dir().join(&stem).join("compare");
+        assert!(golden.is_dir(), "{}: missing", golden.display());
+        let tmp = tempfile::tempdir().expect("tempdir");
+        let out = tmp.path().join("cmp");
+        let o = std::process::Command::new(common::BIN)
+            .arg("compare")
+            .arg(scenarios_dir().join(format!("{stem}.toml")))
+            .args(["--controllers", COMPARED, "--no-plots", "--out"])
+            .arg(&out)
+            .output()
+            .expect("run omnipbc");
+        assert_eq!(
+            o.status.code(),
+            Some(0),
+            "{stem}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        for name in ["comparison.json", "comparison.csv", "comparison.md"] {
+            let (new, old) = (read(&out, name), read(&golden, name));
+            if new != old {
+                failures.push(format!("{stem}/{name}: {}", first_difference(&new, &old)));
+            }
+        }
+        for kind in COMPARED.split(',') {
+            let name = format!("{kind}/metrics.json");
+            for d in metrics_differences(&read(&out, &name), &read(&golden, &name)) {
+                failures.push(format!("{stem}/compare/{name}: {d}"));
+            }
+        }
+    }
+    assert!(failures.is_empty(), "\n{}", failures.join("\n"));
+}
+
+/// `omnipbc sweep` gives the golden `results.csv` byte for byte (a grid, a grid whose runs all
+/// diverge, a Latin hypercube with per-run seeds, the wheels plant).
+#[test]
+fn the_golden_sweeps_reproduce_their_results() {
+    let mut failures = Vec::new();
+    for (stem, file, axes) in SWEEPS {
+        let tmp = tempfile::tempdir().expect("tempdir");
+        let out = tmp.path().join("sweep");
+        let o = std::process::Command::new(common::BIN)
+            .arg("sweep")
+            .arg(scenarios_dir().join(format!("{stem}.toml")))
+            .args(*axes)
+            .args(["--threads", "1", "--no-plots", "--out"])
+            .arg(&out)
+            .output()
+            .expect("run omnipbc");
+        assert_eq!(
+            o.status.code(),
+            Some(0),
+            "{stem} {axes:?}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        let (new, old) = (
+            read(&out, "results.csv"),
+            read(&golden_dir().join(stem), file),
+        );
+        if new != old {
+            failures.push(format!("{stem}/{file}: {}", first_difference(&new, &old)));
+        }
+    }
+    assert!(failures.is_empty(), "\n{}", failures.join("\n"));
+}

@@ -21,7 +21,8 @@ pub use journal::{journal_path, read_results, results_path, SPEC_FILE};
 pub use keys::set_key;
 pub use runs::Prepared;
 pub use spec::{
-    run_seed, Axis, Sampling, Shard, SweepSpec, MAX_RUNS, METRIC_COLUMNS, WINDOW_COLUMNS,
+    metric_fields, run_seed, Axis, MetricColumn, Sampling, Shard, SweepSpec, WindowColumn,
+    MAX_RUNS, METRIC_COLUMNS, WINDOW_COLUMNS,
 };
 
 use crate::scenario::ScenarioError;

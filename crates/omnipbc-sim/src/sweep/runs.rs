@@ -2,7 +2,7 @@
 //! its keys and re-validated, and one run turned into a CSV row.
 
 use super::keys::set_key;
-use super::spec::{run_seed, SweepSpec};
+use super::spec::{metric_fields, run_seed, SweepSpec};
 use super::SweepError;
 use crate::report;
 use crate::scenario::Scenario;
@@ -78,53 +78,9 @@ impl Prepared {
     pub fn run_row(&self, i: usize) -> Result<String, SweepError> {
         let s = self.scenario(i)?;
         let run = report::run(&s);
-        let m = run.metrics();
-        let w = &m.whole;
         let mut f: Vec<String> = vec![i.to_string(), run_seed(self.spec.seed, i).to_string()];
         f.extend(self.points[i].iter().map(|x| x.to_string()));
-        let st = m.stability;
-        let pa = m.passivity;
-        f.extend(
-            [
-                w.max_translation_error_m,
-                w.rms_translation_error_m,
-                w.max_heading_error_rad,
-                w.rms_heading_error_rad,
-                w.final_translation_error_m,
-                w.final_heading_error_rad,
-                w.max_abs_voltage_v,
-            ]
-            .iter()
-            .map(|x| x.to_string()),
-        );
-        f.push(m.complete.to_string());
-        f.push(m.failure.map(|x| x.t.to_string()).unwrap_or_default());
-        f.push(
-            st.map(|x| x.rate_residual_relative.to_string())
-                .unwrap_or_default(),
-        );
-        f.push(st.map(|x| x.identity_holds.to_string()).unwrap_or_default());
-        f.push(
-            pa.map(|x| x.inequality_holds.to_string())
-                .unwrap_or_default(),
-        );
-        f.push(
-            pa.map(|x| x.dissipated_energy.to_string())
-                .unwrap_or_default(),
-        );
-        for w in &m.windows {
-            let w = &w.metrics;
-            f.extend(
-                [
-                    w.max_translation_error_m,
-                    w.rms_translation_error_m,
-                    w.max_heading_error_rad,
-                    w.rms_heading_error_rad,
-                ]
-                .iter()
-                .map(|x| x.to_string()),
-            );
-        }
+        f.extend(metric_fields(&run.metrics()));
         Ok(f.join(","))
     }
 }

@@ -2,7 +2,9 @@
 //! columns; equal specs give equal rows.
 
 use super::SweepError;
+use crate::metrics::ErrorMetrics;
 use crate::rng::SplitMix64;
+use crate::summary::RunSummary;
 use serde::{Deserialize, Serialize};
 
 /// One swept key and its interval.
@@ -98,30 +100,86 @@ pub fn run_seed(seed: u64, run: usize) -> u64 {
     SplitMix64::new(seed ^ SplitMix64::new(run as u64).next_u64()).next_u64()
 }
 
-/// The contract's whole-run metrics and the stability checks, one column each.
-pub const METRIC_COLUMNS: [&str; 13] = [
-    "max_translation_error_m",
-    "rms_translation_error_m",
-    "max_heading_error_rad",
-    "rms_heading_error_rad",
-    "final_translation_error_m",
-    "final_heading_error_rad",
-    "max_abs_voltage_v",
-    "complete",
-    "failure_t",
-    "eq12_residual_relative",
-    "eq12_identity_holds",
-    "passivity_inequality_holds",
-    "dissipated_energy",
+/// A column of the sweep's CSV: its name and how its field is written from a run's summary
+/// (an empty field for a check the run does not have).
+pub type MetricColumn = (&'static str, fn(&RunSummary) -> String);
+
+/// The contract's whole-run metrics and the stability checks, one column each: the header
+/// and every row are built from this table.
+pub const METRIC_COLUMNS: &[MetricColumn] = &[
+    ("max_translation_error_m", |m| {
+        m.whole.max_translation_error_m.to_string()
+    }),
+    ("rms_translation_error_m", |m| {
+        m.whole.rms_translation_error_m.to_string()
+    }),
+    ("max_heading_error_rad", |m| {
+        m.whole.max_heading_error_rad.to_string()
+    }),
+    ("rms_heading_error_rad", |m| {
+        m.whole.rms_heading_error_rad.to_string()
+    }),
+    ("final_translation_error_m", |m| {
+        m.whole.final_translation_error_m.to_string()
+    }),
+    ("final_heading_error_rad", |m| {
+        m.whole.final_heading_error_rad.to_string()
+    }),
+    ("max_abs_voltage_v", |m| {
+        m.whole.max_abs_voltage_v.to_string()
+    }),
+    ("complete", |m| m.complete.to_string()),
+    ("failure_t", |m| {
+        m.failure
+            .as_ref()
+            .map(|f| f.t.to_string())
+            .unwrap_or_default()
+    }),
+    ("eq12_residual_relative", |m| {
+        m.stability
+            .map(|s| s.rate_residual_relative.to_string())
+            .unwrap_or_default()
+    }),
+    ("eq12_identity_holds", |m| {
+        m.stability
+            .map(|s| s.identity_holds.to_string())
+            .unwrap_or_default()
+    }),
+    ("passivity_inequality_holds", |m| {
+        m.passivity
+            .map(|p| p.inequality_holds.to_string())
+            .unwrap_or_default()
+    }),
+    ("dissipated_energy", |m| {
+        m.passivity
+            .map(|p| p.dissipated_energy.to_string())
+            .unwrap_or_default()
+    }),
 ];
 
+/// A per-window column: its name (prefixed `w{j}_` in the header) and its value.
+pub type WindowColumn = (&'static str, fn(&ErrorMetrics) -> f64);
+
 /// The metrics repeated for each `[metrics] windows` entry.
-pub const WINDOW_COLUMNS: [&str; 4] = [
-    "max_translation_error_m",
-    "rms_translation_error_m",
-    "max_heading_error_rad",
-    "rms_heading_error_rad",
+pub const WINDOW_COLUMNS: &[WindowColumn] = &[
+    ("max_translation_error_m", |m| m.max_translation_error_m),
+    ("rms_translation_error_m", |m| m.rms_translation_error_m),
+    ("max_heading_error_rad", |m| m.max_heading_error_rad),
+    ("rms_heading_error_rad", |m| m.rms_heading_error_rad),
 ];
+
+/// The metric fields of one run's CSV row, in the order of [`SweepSpec::header`]'s metric
+/// columns: [`METRIC_COLUMNS`], then [`WINDOW_COLUMNS`] per window.
+pub fn metric_fields(m: &RunSummary) -> impl Iterator<Item = String> + '_ {
+    METRIC_COLUMNS
+        .iter()
+        .map(move |(_, field)| field(m))
+        .chain(m.windows.iter().flat_map(|w| {
+            WINDOW_COLUMNS
+                .iter()
+                .map(|(_, v)| v(&w.metrics).to_string())
+        }))
+}
 
 /// The most runs one sweep may have (all shards together): the run points and, at the
 /// end, the rows (about 0.5 kB each) are held in memory, so 1e6 runs need about 0.5 GB.
@@ -230,9 +288,13 @@ impl SweepSpec {
     pub fn header(&self) -> Vec<String> {
         let mut h = vec!["run".to_string(), "seed".to_string()];
         h.extend(self.axes.iter().map(|a| a.key.clone()));
-        h.extend(METRIC_COLUMNS.iter().map(|s| s.to_string()));
+        h.extend(METRIC_COLUMNS.iter().map(|(name, _)| name.to_string()));
         for j in 0..self.windows() {
-            h.extend(WINDOW_COLUMNS.iter().map(|c| format!("w{j}_{c}")));
+            h.extend(
+                WINDOW_COLUMNS
+                    .iter()
+                    .map(|(name, _)| format!("w{j}_{name}")),
+            );
         }
         h
     }

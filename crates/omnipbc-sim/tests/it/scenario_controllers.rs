@@ -366,10 +366,22 @@ fn effort_and_ripple_of_a_constant_voltage() {
     let run = report::run(&s);
     let model = run.model;
     let u = model.input_inverse(0.3) * (model.damping() * Vector3::new(0.1, -0.05, 0.0));
-    let rows = compare::rows(&run, &[[0.0, 10.0]]);
+    // The scenario's windows are [0, 10] and [10, 30].
+    let row = window_row(&compare::rows(&run.metrics()), 0.0, 10.0);
     let expected = u.norm_squared() * 10.0;
-    assert!((rows[0].control_effort_v2s - expected).abs() < 1e-9 * expected);
-    assert!(rows[0].voltage_ripple_v < 1e-12);
+    assert!((row.control_effort_v2s - expected).abs() < 1e-9 * expected);
+    assert!(row.voltage_ripple_v < 1e-12);
+    // The whole run, [0, 30]: three times the effort.
+    let whole = window_row(&compare::rows(&run.metrics()), 0.0, 30.0);
+    assert!((whole.control_effort_v2s - 3.0 * expected).abs() < 3e-9 * expected);
+}
+
+/// The comparison row over `[start, end]`.
+fn window_row(rows: &[compare::CompareRow], start: f64, end: f64) -> compare::CompareRow {
+    rows.iter()
+        .find(|r| r.start == start && r.end == end)
+        .unwrap_or_else(|| panic!("no row over [{start}, {end}] in {rows:?}"))
+        .clone()
 }
 
 /// The ripple filter at the Nyquist frequency: u_k = (-1)^k passes with the gain of
@@ -403,7 +415,7 @@ fn passivity_has_the_least_ripple_under_noise() {
         let kind = omnipbc_sim::scenario::Descriptor::find(name).unwrap();
         let (spec, _) = compare::spec_for(&s, &model, kind);
         let run = report::run(&compare::with_controller(&s, spec));
-        compare::rows(&run, &[[10.0, 30.0]]).remove(0)
+        window_row(&compare::rows(&run.metrics()), 10.0, 30.0)
     };
     let p = row("passivity");
     let d = row("pd-plus");
