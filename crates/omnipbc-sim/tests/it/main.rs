@@ -2,12 +2,21 @@
 //! (`cargo test -p omnipbc-sim --test it`; one module: `... --test it wheels::`). Proptest keeps
 //! the failures it finds in `tests/proptest-regressions/<module>.txt`.
 
+mod analysis;
 mod chatter;
+mod checks;
 mod closed_loop;
 mod contact_aware;
 mod controllers;
+mod kinds;
+mod layout;
 mod odometry;
 mod plant_true;
+mod rng;
+mod sampled;
 mod scenario_controllers;
+mod stability;
 mod state_columns;
+mod sweep;
+mod text;
 mod wheels;

@@ -516,6 +516,3 @@ pub(crate) fn parse_kind(
 ) -> Result<&'static Descriptor, ScenarioError> {
     Descriptor::find(s).ok_or_else(|| ctx.invalid(key, describe(&s), Descriptor::expected_list()))
 }
-
-#[cfg(test)]
-mod tests;

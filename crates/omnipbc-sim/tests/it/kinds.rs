@@ -2,12 +2,13 @@
 //! closed forms and the simulator.
 #![allow(clippy::unwrap_used)] // in tests a failed unwrap is a failed test
 
-use super::*;
-use crate::compare;
-use crate::report;
-use crate::scenario::checks;
-use crate::scenario::Scenario;
 use omnipbc_core::model::axis_poles;
+use omnipbc_core::Model;
+use omnipbc_sim::compare;
+use omnipbc_sim::report;
+use omnipbc_sim::scenario::checks;
+use omnipbc_sim::scenario::kinds::*;
+use omnipbc_sim::scenario::Scenario;
 
 fn repo_file(path: &str) -> String {
     std::fs::read_to_string(
@@ -115,7 +116,7 @@ fn every_kind_is_documented_and_compared() {
             d,
             &model,
             compare::PAPER_KP,
-            crate::sim::Timing::Sampled { period: 0.01 },
+            omnipbc_sim::sim::Timing::Sampled { period: 0.01 },
         );
         assert_eq!(spec.law.name(), d.name);
         assert_eq!(spec.law.descriptor().name, d.name);
