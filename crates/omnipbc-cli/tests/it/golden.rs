@@ -454,6 +454,28 @@ fn read(dir: &Path, name: &str) -> String {
     std::fs::read_to_string(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
 }
 
+/// `omnipbc COMMAND scenarios/<stem>.toml ARGS --no-plots --out DIR`, which must succeed;
+/// returns DIR and the scratch directory holding it.
+fn command_on(stem: &str, command: &str, args: &[&str]) -> (PathBuf, tempfile::TempDir) {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let out = tmp.path().join("out");
+    let o = std::process::Command::new(common::BIN)
+        .arg(command)
+        .arg(scenarios_dir().join(format!("{stem}.toml")))
+        .args(args)
+        .args(["--no-plots", "--out"])
+        .arg(&out)
+        .output()
+        .expect("run omnipbc");
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "{command} {stem} {args:?}: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    (out, tmp)
+}
+
 /// `omnipbc compare` of every scenario gives the golden `comparison.{json,csv,md}` byte for
 /// byte, and each kind's `metrics.json` as [`metrics_differences`] allows.
 #[test]
@@ -462,21 +484,7 @@ fn every_scenario_reproduces_its_golden_comparison() {
     for stem in stems(&golden_dir(), None) {
         let golden = golden_dir().join(&stem).join("compare");
         assert!(golden.is_dir(), "{}: missing", golden.display());
-        let tmp = tempfile::tempdir().expect("tempdir");
-        let out = tmp.path().join("cmp");
-        let o = std::process::Command::new(common::BIN)
-            .arg("compare")
-            .arg(scenarios_dir().join(format!("{stem}.toml")))
-            .args(["--controllers", COMPARED, "--no-plots", "--out"])
-            .arg(&out)
-            .output()
-            .expect("run omnipbc");
-        assert_eq!(
-            o.status.code(),
-            Some(0),
-            "{stem}: {}",
-            String::from_utf8_lossy(&o.stderr)
-        );
+        let (out, _tmp) = command_on(&stem, "compare", &["--controllers", COMPARED]);
         for name in ["comparison.json", "comparison.csv", "comparison.md"] {
             let (new, old) = (read(&out, name), read(&golden, name));
             if new != old {
@@ -499,22 +507,8 @@ fn every_scenario_reproduces_its_golden_comparison() {
 fn the_golden_sweeps_reproduce_their_results() {
     let mut failures = Vec::new();
     for (stem, file, axes) in SWEEPS {
-        let tmp = tempfile::tempdir().expect("tempdir");
-        let out = tmp.path().join("sweep");
-        let o = std::process::Command::new(common::BIN)
-            .arg("sweep")
-            .arg(scenarios_dir().join(format!("{stem}.toml")))
-            .args(*axes)
-            .args(["--threads", "1", "--no-plots", "--out"])
-            .arg(&out)
-            .output()
-            .expect("run omnipbc");
-        assert_eq!(
-            o.status.code(),
-            Some(0),
-            "{stem} {axes:?}: {}",
-            String::from_utf8_lossy(&o.stderr)
-        );
+        let args = [*axes, &["--threads", "1"]].concat();
+        let (out, _tmp) = command_on(stem, "sweep", &args);
         let (new, old) = (
             read(&out, "results.csv"),
             read(&golden_dir().join(stem), file),
