@@ -39,10 +39,8 @@ pub struct AxisPoles<T> {
 }
 
 impl<T: Real> Model<T> {
-    /// Derives beta0, beta1, beta2 (Table 1) and the matrices of eq. (5). The parameters
-    /// are valid by construction ([`RobotParams`]), so this returns `Ok` for every value;
-    /// the `Result` stays so that a later check on the derived constants is not a breaking
-    /// change.
+    /// Derives beta0, beta1, beta2 (Table 1) and the matrices of eq. (5). A [`RobotParams`]
+    /// is valid by construction, so this returns `Ok` for every value it is given.
     pub fn new(params: RobotParams<T>) -> Result<Self, ParamError> {
         let p = params;
         let m = *p.motor();
