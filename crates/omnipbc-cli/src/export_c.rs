@@ -97,6 +97,7 @@ pub fn generate(s: &Scenario, kp: [f64; 3], p: Precision) -> (String, String) {
     let l = |v: f64| p.lit(v);
     let (sin, cos) = (p.math("sin"), p.math("cos"));
     let limit = s.voltage_limit;
+    let scale = s.voltage_limit_mode == omnipbc_core::LimitMode::Scale;
     let guard = "OMNIPBC_CONTROLLER_H";
 
     let mut h = String::new();
@@ -139,6 +140,13 @@ void omnipbc_saturate(omnipbc_real u[3]);
 ",
         name = s.name,
     );
+    if scale {
+        // voltage_limit_mode = "scale": the same function scales the vector instead.
+        h = h.replace(
+            "/* Clamps each u_i to +-OMNIPBC_VOLTAGE_LIMIT (the scenario's voltage_limit), if there is one. */",
+            "/* Scales u by OMNIPBC_VOLTAGE_LIMIT / max_i |u_i| when that is below 1 (the scenario's\n * voltage_limit with voltage_limit_mode = \"scale\"): the direction of B u is kept. */",
+        );
+    }
     match limit {
         Some(v) => {
             let _ = writeln!(h, "#define OMNIPBC_VOLTAGE_LIMIT {}", l(v));
@@ -260,7 +268,25 @@ void omnipbc_saturate(omnipbc_real u[3])
 {{
 ",
     );
-    if limit.is_some() {
+    if limit.is_some() && scale {
+        src.push_str(
+            "    int i;
+    omnipbc_real peak = 0;
+    for (i = 0; i < 3; ++i) {
+        omnipbc_real a = u[i] < 0 ? -u[i] : u[i];
+        if (a > peak) {
+            peak = a;
+        }
+    }
+    if (peak > OMNIPBC_VOLTAGE_LIMIT) {
+        omnipbc_real k = OMNIPBC_VOLTAGE_LIMIT / peak;
+        for (i = 0; i < 3; ++i) {
+            u[i] *= k;
+        }
+    }
+",
+        );
+    } else if limit.is_some() {
         src.push_str(
             "    int i;
     for (i = 0; i < 3; ++i) {

@@ -37,7 +37,7 @@ fn main() {
     let model = Model::new(RobotParams::<f32>::paper()).expect("the paper's robot is valid");
     let mut controller = EnergyShaping::passivity(model, Vector3::new(20.0, 20.0, 20.0));
     let reference = Reference::paper(0.0);
-    let mut pwm = VoltageLimit { limit: Some(24.0) }; // write_pwm(u)
+    let mut pwm = VoltageLimit::clamp(Some(24.0)); // write_pwm(u)
     let mut robot = FakeRobot {
         model,
         q: Vector3::new(0.8, 0.0, 0.0),

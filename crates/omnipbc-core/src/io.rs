@@ -34,20 +34,69 @@ impl<T: Real, A: Actuator<T> + ?Sized> Actuator<T> for &mut A {
     }
 }
 
-/// Each `u_i` clamped to `+-limit` on its own (the scenario's `voltage_limit`); no limit
-/// passes `u` through.
+/// How a command beyond the voltage limit is brought back within it.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum LimitMode {
+    /// Each `u_i` clamped to `+-limit` on its own (the default): the wheels that are within
+    /// the limit keep their voltage, so the direction of the command `B u` may turn.
+    #[default]
+    Clamp,
+    /// The whole vector scaled by `limit / max_i |u_i|` when that is below 1: the largest
+    /// `|u_i|` meets the limit and `B u` keeps its direction (docs/controllers.md,
+    /// "Saturation").
+    Scale,
+}
+
+/// The scenario's `voltage_limit` with its `voltage_limit_mode`; no limit passes `u`
+/// through.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct VoltageLimit<T: Real> {
     /// V; `None` = no limit.
     pub limit: Option<T>,
+    /// Clamp each wheel, or scale the vector.
+    pub mode: LimitMode,
+}
+
+impl<T: Real> VoltageLimit<T> {
+    /// Each wheel clamped to `+-limit` (`None`: no limit).
+    pub fn clamp(limit: Option<T>) -> Self {
+        VoltageLimit {
+            limit,
+            mode: LimitMode::Clamp,
+        }
+    }
+    /// The vector scaled so that its largest entry meets `+-limit` (`None`: no limit).
+    pub fn scale(limit: Option<T>) -> Self {
+        VoltageLimit {
+            limit,
+            mode: LimitMode::Scale,
+        }
+    }
+    /// `u` within the limit: `clamp(u_i, -l, l)` per wheel, or `u min(1, l / max_i |u_i|)`.
+    pub fn limit(&self, u: &Vector3<T>) -> Vector3<T> {
+        let Some(l) = self.limit else {
+            return *u;
+        };
+        match self.mode {
+            LimitMode::Clamp => u.map(|v| nalgebra::RealField::clamp(v, -l, l)),
+            LimitMode::Scale => {
+                let peak = u.amax();
+                if peak > l {
+                    u * (l / peak)
+                } else if peak <= l {
+                    *u
+                } else {
+                    // NaN in u: clamp what can be clamped, as the per-wheel mode does.
+                    u.map(|v| nalgebra::RealField::clamp(v, -l, l))
+                }
+            }
+        }
+    }
 }
 
 impl<T: Real> Actuator<T> for VoltageLimit<T> {
     fn apply(&mut self, u: &Vector3<T>) -> Vector3<T> {
-        match self.limit {
-            Some(l) => u.map(|v| nalgebra::RealField::clamp(v, -l, l)),
-            None => *u,
-        }
+        self.limit(u)
     }
 }
 

@@ -21,6 +21,9 @@
 //! | eq. (11) + adaptive wheel bias | [`adaptive::AdaptiveBias`] |
 //! | eq. (10) / (12) | [`energy::lyapunov`], [`energy::lyapunov_rate`] |
 //! | Table 1 `beta0, beta1, beta2` | [`Model::beta0`] and siblings |
+//! | a reference through waypoints (C2 cubic spline) | [`trajectory::cubic_spline`], [`Piecewise`] |
+//! | a minimum-time profile under speed and acceleration limits | [`trajectory::min_time_profile`] |
+//! | the voltage limit, per wheel or scaling the vector | [`io::VoltageLimit`], [`io::LimitMode`] |
 //! | one sample: measure, compute, apply | [`io::sample`] over [`io::Sensor`] and [`io::Actuator`] |
 //!
 //! ```
@@ -54,11 +57,11 @@ pub use computed_torque::{ComputedTorque, PRegulator};
 pub use contact::PerWheelModel;
 pub use contact_aware::ContactAware;
 pub use controller::{ControlOutput, Controller, EnergyShaping, Measurement};
-pub use io::{sample, Actuator, Sample, Sensor, VoltageLimit};
+pub use io::{sample, Actuator, LimitMode, Sample, Sensor, VoltageLimit};
 pub use kinematic::Kinematic;
 pub use model::{AxisPoles, Model};
 pub use params::{BackEmf, ContactRadius, MotorParams, ParamError, RobotParams};
 pub use real::Real;
-pub use trajectory::{Heading, Path, RefSample, Reference, Trajectory};
+pub use trajectory::{Heading, Path, Piecewise, RefSample, Reference, Trajectory};
 
 pub use nalgebra::{Matrix3, Vector3};

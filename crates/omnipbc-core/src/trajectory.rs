@@ -5,6 +5,12 @@
 use crate::Real;
 use nalgebra::Vector3;
 
+pub mod piecewise;
+pub mod profile;
+
+pub use piecewise::{cubic_spline, unwrap_headings, Ends, Piece, Piecewise, TableError};
+pub use profile::{min_time_profile, Limits, ProfileError};
+
 /// One sample of the reference: `q_d`, `q_d'`, `q_d''` in the world frame.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct RefSample<T: Real> {

@@ -5,10 +5,11 @@
 
 use crate::sim::Actuator;
 use nalgebra::Vector3;
+use omnipbc_core::{LimitMode, VoltageLimit};
 
 // ---------------------------------------------------------------- validated types
 
-/// The motor driver: `u -> clamp(+-voltage_limit) -> PWM quantisation -> dead zone`.
+/// The motor driver: `u -> voltage limit (clamp or scale) -> PWM quantisation -> dead zone`.
 #[derive(Clone, Copy, Debug, PartialEq, Default)]
 pub struct DriverSpec {
     /// Duty-cycle steps between 0 and full voltage (the PWM's resolution); the voltage step
@@ -58,6 +59,9 @@ pub enum MeasurementSpec {
 pub struct Driver {
     /// V.
     pub limit: Option<f64>,
+    /// How a command beyond `limit` is brought within it (the core's
+    /// [`omnipbc_core::VoltageLimit`]).
+    pub mode: LimitMode,
     /// V; quantisation step of the PWM.
     pub pwm_step: Option<f64>,
     /// V.
@@ -67,9 +71,14 @@ pub struct Driver {
 impl Driver {
     /// The driver for the scenario's `voltage_limit` (V) and `[driver]` table: PWM step
     /// `limit / pwm_levels` when both are given.
-    pub fn new(voltage_limit: Option<f64>, spec: &DriverSpec) -> Self {
+    pub fn new(voltage_limit: VoltageLimit<f64>, spec: &DriverSpec) -> Self {
+        let VoltageLimit {
+            limit: voltage_limit,
+            mode,
+        } = voltage_limit;
         Driver {
             limit: voltage_limit,
+            mode,
             pwm_step: match (voltage_limit, spec.pwm_levels) {
                 (Some(l), Some(n)) => Some(l / n as f64),
                 _ => None,
@@ -78,12 +87,17 @@ impl Driver {
         }
     }
 
-    /// One wheel's voltage through the driver.
+    /// One wheel's voltage through the driver, clamped to the limit on its own.
     pub fn apply_one(&self, u: f64) -> f64 {
-        let mut v = match self.limit {
+        let v = match self.limit {
             Some(l) => u.clamp(-l, l),
             None => u,
         };
+        self.after_limit(v)
+    }
+
+    /// PWM quantisation and dead zone of a voltage already within the limit.
+    fn after_limit(&self, mut v: f64) -> f64 {
         if let Some(q) = self.pwm_step {
             // The duty cycle is an integer number of steps; round to the nearest.
             v = (v / q).round() * q;
@@ -101,6 +115,12 @@ impl Driver {
 
 impl Actuator<f64> for Driver {
     fn apply(&mut self, u: &Vector3<f64>) -> Vector3<f64> {
-        u.map(|v| self.apply_one(v))
+        // The limit is the core's (the one a firmware calls), then the driver's own effects.
+        let limited = VoltageLimit {
+            limit: self.limit,
+            mode: self.mode,
+        }
+        .limit(u);
+        limited.map(|v| self.after_limit(v))
     }
 }

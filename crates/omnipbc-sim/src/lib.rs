@@ -14,6 +14,7 @@ pub mod noise;
 pub mod ode;
 pub mod odometry;
 pub mod plant;
+pub mod reference;
 pub mod report;
 pub mod rng;
 pub mod sampled;

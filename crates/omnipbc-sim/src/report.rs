@@ -61,7 +61,7 @@ pub fn run(s: &Scenario) -> Run {
     };
     let v0 = Vector3::from(s.initial_velocity);
     let cfg = sim_config(s);
-    let mut actuator = Driver::new(s.voltage_limit, &s.driver);
+    let mut actuator = Driver::new(s.voltage_limiter(), &s.driver);
     let mut contact = None;
     // The simulated plant: the controller's model, or `[plant.true]` where it differs.
     let plant_model = s.plant_model;

@@ -206,7 +206,7 @@ mod tests {
         let out = sim::Simulator {
             plant: &NominalPlant { model: plant },
             sensor: &mut IdealSensor,
-            actuator: &mut VoltageLimit { limit: None },
+            actuator: &mut VoltageLimit::clamp(None),
             config: report::sim_config(&s),
         }
         .run(&mut ctrl, &s.reference, &q0, &Vector3::zeros());
@@ -319,7 +319,7 @@ mod tests {
         let out = sim::Simulator {
             plant: &Source(NominalPlant { model }),
             sensor: &mut IdealSensor,
-            actuator: &mut VoltageLimit { limit: None },
+            actuator: &mut VoltageLimit::clamp(None),
             config: cfg,
         }
         .run(

@@ -99,7 +99,7 @@ fn run_wheels(s: &Scenario, replay: Option<Replay>) -> (Vec<[i64; 3]>, Vec<Recor
         twin: Encoders::new(&encoder, s.robot.motor.gear_ratio),
         counts: Vec::new(),
     };
-    let mut actuator = Driver::new(s.voltage_limit, &s.driver);
+    let mut actuator = Driver::new(s.voltage_limiter(), &s.driver);
     let q0 = Vector3::from(
         s.initial_pose
             .expect("paper-experiment sets [initial] pose"),

@@ -11,7 +11,11 @@
 //!
 //! Warnings (printed, the run goes ahead):
 //! - the feedforward voltage of eq. (11) along the reference, `B^-1 (M q_d'' + (C + D) q_d')`,
-//!   exceeds `voltage_limit` somewhere in the run ([`feedforward_peak`]);
+//!   exceeds `voltage_limit` somewhere in the run ([`feedforward_peak`]: the peak, its time
+//!   and wheel, and the first time and wheel above the limit);
+//! - values that look like unit slips ([`plausibility`]): `k_t` and `k_b` more than 5 %
+//!   apart, a wheel radius above 0.5 m or a contact radius above 5 m, a sample time longer
+//!   than the slow time constant `M_i / D_i`;
 //! - the RK4 step is outside RK4's stability interval for the fastest pole the integrator
 //!   sees (`|s| h > 2.785`, [`RK4_STABILITY_LIMIT`]);
 //! - the sampled loop with zero-order hold is unstable: the spectral radius of the exact
@@ -75,22 +79,34 @@ pub fn check(s: &Scenario) -> Result<Vec<Warning>, Issue> {
     initial_error(s)?;
     let mut warnings = Vec::new();
     if let Some(limit) = s.voltage_limit {
-        let (t, u) = feedforward_peak(s, &model);
-        if u > limit {
+        let need = feedforward_peak(s, &model, limit);
+        if need.volts > limit {
+            let first = need
+                .first_above
+                .map(|(t, w)| {
+                    format!(
+                        "; first above the limit at t = {} s on wheel {}",
+                        num(t),
+                        w + 1
+                    )
+                })
+                .unwrap_or_default();
             warnings.push(Warning {
                 key: "robot.motor.voltage_limit".into(),
                 message: format!(
                     "found {} V, but the reference needs {} V of feedforward alone \
-                     (B^-1 (M q_d'' + (C + D) q_d') of eq. (11), at t = {} s); expected a \
-                     limit >= {} V, or a slower trajectory: the motors will saturate",
+                     (B^-1 (M q_d'' + (C + D) q_d') of eq. (11), at t = {} s on wheel {}{first}); \
+                     expected a limit >= {} V, or a slower trajectory: the motors will saturate",
                     num(limit),
-                    fixed(u, 4),
-                    num(t),
-                    fixed(u, 4)
+                    fixed(need.volts, 4),
+                    num(need.t),
+                    need.wheel + 1,
+                    fixed(need.volts, 4)
                 ),
             });
         }
     }
+    warnings.extend(plausibility(s, &model));
     let equivalent = linear_equivalent(s, &model);
     if let (Integrator::Rk4 { step }, Some((axis, pole))) =
         (s.plant.integrator, fastest_integrated_pole(s, &model))
@@ -394,24 +410,130 @@ fn reference_finite(s: &Scenario) -> Result<(), Issue> {
     Ok(())
 }
 
+/// The voltage the reference needs: the peak over the run of the feedforward of eq. (11),
+/// where it is reached, and where it first exceeds a limit.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FeedforwardPeak {
+    /// s, when the peak is reached.
+    pub t: f64,
+    /// The wheel (0-based) whose `|u_i|` is the peak.
+    pub wheel: usize,
+    /// V, the peak `max_t max_i |u_i|`.
+    pub volts: f64,
+    /// The first sample time (s) and wheel (0-based) where `|u_i|` exceeds the limit given.
+    pub first_above: Option<(f64, usize)>,
+}
+
 /// The peak over the run of the feedforward voltage of eq. (11) along the reference,
-/// `max_t max_i |(B^-1(theta_d) (M q_d'' + (C(theta_d') + D) q_d'))_i|`, and the time it is
-/// reached. It is eq. (11)'s command with zero error (measurement = reference), sampled at
-/// the controller's instants (or every output interval), at most 100 000 of them: the voltage
-/// the nominal plant needs to follow the reference exactly, whatever the controller kind
-/// (the gains multiply a zero error, so none are used).
-pub fn feedforward_peak(s: &Scenario, model: &Model<f64>) -> (f64, f64) {
+/// `max_t max_i |(B^-1(theta_d) (M q_d'' + (C(theta_d') + D) q_d'))_i|`, the time and the
+/// wheel where it is reached, and where it first exceeds `limit`. It is eq. (11)'s command
+/// with zero error (measurement = reference), sampled at the controller's instants (or every
+/// output interval), at most 100 000 of them: the voltage the nominal plant needs to follow
+/// the reference exactly, whatever the controller kind (the gains multiply a zero error, so
+/// none are used).
+pub fn feedforward_peak(s: &Scenario, model: &Model<f64>, limit: f64) -> FeedforwardPeak {
     let mut ctl = EnergyShaping::passivity(*model, Vector3::zeros());
-    let mut peak = (0.0, 0.0);
+    let mut peak = FeedforwardPeak {
+        t: 0.0,
+        wheel: 0,
+        volts: 0.0,
+        first_above: None,
+    };
     for t in check_times(s) {
         let r = s.reference.sample(t);
         let meas = Measurement::new(t, r.q, r.q_dot);
-        let u = ctl.update(&meas, &r).u.amax();
-        if u > peak.1 || u.is_nan() {
-            peak = (t, u);
+        let u = ctl.update(&meas, &r).u;
+        let (wheel, volts) = (u.iamax(), u.amax());
+        if volts > peak.volts || volts.is_nan() {
+            (peak.t, peak.wheel, peak.volts) = (t, wheel, volts);
+        }
+        if peak.first_above.is_none() && volts > limit {
+            peak.first_above = Some((t, wheel));
         }
     }
     peak
+}
+
+/// A length above which a value in metres is taken for millimetres typed as metres (the
+/// paper's wheel radius is 0.0325 m, its contact radius 0.186 m).
+pub const MAX_PLAUSIBLE_WHEEL_RADIUS_M: f64 = 0.5;
+/// Likewise for the contact radius `L_0` (the robot's half width), m.
+pub const MAX_PLAUSIBLE_CONTACT_RADIUS_M: f64 = 5.0;
+/// The largest relative difference between `k_t` (N m/A) and `k_b` (V s/rad), which are the
+/// same constant in SI for an ideal DC motor: the paper's 0.0292 N m/A against
+/// 60 / (2 pi 328) = 0.02911 V s/rad differ by 0.3 %.
+pub const MAX_TORQUE_BACK_EMF_MISMATCH: f64 = 0.05;
+
+/// Warnings about values that look like unit slips (the key named in each): `k_t` against
+/// `k_b` in SI, lengths in millimetres typed as metres, and a sample time longer than the
+/// plant's slow (mechanical) time constant `M_i / D_i` of eq. (5). Every read of the robot's
+/// parameters by the checks is here.
+pub fn plausibility(s: &Scenario, model: &Model<f64>) -> Vec<Warning> {
+    let mut out = Vec::new();
+    let kt = s.robot.motor.torque_constant;
+    let wheel_radius = s.robot.wheel_radius;
+    let kb = model.back_emf_constant();
+    let mismatch = (kt - kb).abs() / kt.max(kb);
+    if mismatch > MAX_TORQUE_BACK_EMF_MISMATCH {
+        out.push(Warning {
+            key: "robot.motor.torque_constant".into(),
+            message: format!(
+                "found k_t = {} N m/A against k_b = {} V s/rad (from the back-EMF key), {} % apart; \
+                 expected them within {} % (the same constant in SI units): check the units \
+                 (k_t in N m/A, not mN m/A; speed_constant in rpm/V, back_emf_constant in V s/rad)",
+                num(kt),
+                fixed(kb, 6),
+                fixed(100.0 * mismatch, 1),
+                num(100.0 * MAX_TORQUE_BACK_EMF_MISMATCH)
+            ),
+        });
+    }
+    let lengths = [
+        (
+            "robot.wheel_radius",
+            wheel_radius,
+            MAX_PLAUSIBLE_WHEEL_RADIUS_M,
+        ),
+        (
+            "robot.contact_radius",
+            model.l0(),
+            MAX_PLAUSIBLE_CONTACT_RADIUS_M,
+        ),
+    ];
+    for (key, v, max) in lengths {
+        if v > max {
+            out.push(Warning {
+                key: key.into(),
+                message: format!(
+                    "found {} m; expected at most {} m for a mobile robot: a length in \
+                     millimetres typed as metres? (30 mm is 0.03 m)",
+                    num(v),
+                    num(max)
+                ),
+            });
+        }
+    }
+    if let Some(ts) = s.controller.timing.period() {
+        let (m, d) = (model.mass_diag(), model.damping_diag());
+        if let Some((i, tau)) = (0..3)
+            .map(|i| (i, m[i] / d[i]))
+            .filter(|(_, tau)| ts > *tau)
+            .min_by(|a, b| a.1.total_cmp(&b.1))
+        {
+            out.push(Warning {
+                key: "controller.sample_time".into(),
+                message: format!(
+                    "found {} s, longer than the {} axis' slow time constant M / D = {} s of \
+                     eq. (5) (the motors' mechanical time constant); expected a sample time \
+                     below it (a sample time in milliseconds typed as seconds?)",
+                    num(ts),
+                    AXES[i],
+                    fixed(tau, 4)
+                ),
+            });
+        }
+    }
+    out
 }
 
 #[cfg(test)]

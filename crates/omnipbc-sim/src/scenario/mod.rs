@@ -3,8 +3,9 @@
 //! Every error names the file, the key path, the value found and what is expected. Unknown
 //! keys are errors, and so are keys that the chosen `kind` does not use.
 
+use crate::reference::ScenarioReference;
 use omnipbc_core::params::{BackEmf, ContactRadius, MotorParams, ParamError, RobotParams};
-use omnipbc_core::{Heading, Model, Path, Reference};
+use omnipbc_core::{Heading, LimitMode, Model, Path, Reference, VoltageLimit};
 use serde::{Deserialize, Deserializer};
 use std::collections::BTreeMap;
 use std::fmt;
@@ -13,6 +14,7 @@ pub mod checks;
 mod hardware;
 pub mod kinds;
 mod tables;
+mod tabulated;
 pub use crate::noise::SensorSpec;
 pub use kinds::adaptive::DEFAULT_BIAS_LIMIT;
 pub use kinds::kinematic::DEFAULT_INTEGRAL_LIMIT;
@@ -137,6 +139,7 @@ struct RawMotor {
     armature_resistance: f64,
     gear_ratio: f64,
     voltage_limit: Option<f64>,
+    voltage_limit_mode: Option<String>,
     armature_inductance: Option<f64>,
 }
 
@@ -157,6 +160,25 @@ struct RawTrajectory {
     #[serde(default, deserialize_with = "fixed_opt")]
     pose: Option<[f64; 3]>,
     heading: Option<RawHeading>,
+    /// `waypoints`: `[[t, x, y, theta], ...]`.
+    #[serde(default, deserialize_with = "fixed_rows")]
+    points: Option<Vec<[f64; 4]>>,
+    /// `profile`: `[[x, y, theta], ...]`.
+    #[serde(default, deserialize_with = "fixed_rows")]
+    poses: Option<Vec<[f64; 3]>>,
+    /// `file`: a CSV of `t, x, y, theta`, relative to the scenario file.
+    file: Option<String>,
+    ends: Option<String>,
+    #[serde(default, deserialize_with = "fixed_opt")]
+    start_velocity: Option<[f64; 3]>,
+    #[serde(default, deserialize_with = "fixed_opt")]
+    end_velocity: Option<[f64; 3]>,
+    max_speed: Option<f64>,
+    max_acceleration: Option<f64>,
+    max_deceleration: Option<f64>,
+    max_angular_rate: Option<f64>,
+    max_angular_acceleration: Option<f64>,
+    start_time: Option<f64>,
 }
 
 #[derive(Deserialize)]
@@ -263,6 +285,7 @@ impl RawRobotOverride {
                 armature_resistance: pick(m.armature_resistance, r.motor.armature_resistance),
                 gear_ratio: pick(m.gear_ratio, r.motor.gear_ratio),
                 voltage_limit: r.motor.voltage_limit,
+                voltage_limit_mode: r.motor.voltage_limit_mode.clone(),
                 armature_inductance: r.motor.armature_inductance,
             },
         }
@@ -310,7 +333,13 @@ fn fixed_opt<'de, D: Deserializer<'de>, const N: usize>(
 }
 
 fn fixed_list<'de, D: Deserializer<'de>>(d: D) -> Result<Option<Vec<[f64; 2]>>, D::Error> {
-    Option::<Vec<Fixed<2>>>::deserialize(d).map(|o| o.map(|v| v.into_iter().map(|f| f.0).collect()))
+    fixed_rows::<D, 2>(d)
+}
+
+fn fixed_rows<'de, D: Deserializer<'de>, const N: usize>(
+    d: D,
+) -> Result<Option<Vec<[f64; N]>>, D::Error> {
+    Option::<Vec<Fixed<N>>>::deserialize(d).map(|o| o.map(|v| v.into_iter().map(|f| f.0).collect()))
 }
 
 // ---------------------------------------------------------------- validated types
@@ -352,8 +381,10 @@ pub struct Scenario {
     pub robot: RobotParams<f64>,
     /// V; `None` = unlimited.
     pub voltage_limit: Option<f64>,
+    /// `voltage_limit_mode`: clamp each wheel (default) or scale the vector.
+    pub voltage_limit_mode: LimitMode,
     /// The reference `q_d(t)`.
-    pub reference: Reference<f64>,
+    pub reference: ScenarioReference,
     /// The controller law and its timing.
     pub controller: ControllerSpec,
     /// The plant model and its integrator.
@@ -392,9 +423,22 @@ pub const DEFAULT_STEP: f64 = 0.001;
 /// estimate is rounding noise and the step size collapses.
 pub const MIN_RTOL: f64 = 100.0 * f64::EPSILON;
 
+impl Scenario {
+    /// The voltage limit and its mode as the core's actuator.
+    pub fn voltage_limiter(&self) -> VoltageLimit<f64> {
+        VoltageLimit {
+            limit: self.voltage_limit,
+            mode: self.voltage_limit_mode,
+        }
+    }
+}
+
 /// The file being validated, which every error names; only the loader builds one.
 pub struct Ctx<'a> {
     file: &'a str,
+    /// The directory that relative paths in the file (`trajectory.file`) start from; `None`:
+    /// the current directory.
+    dir: Option<&'a std::path::Path>,
 }
 
 impl Ctx<'_> {
@@ -501,11 +545,22 @@ impl Scenario {
             file: file.clone(),
             source,
         })?;
-        Scenario::parse(&text, &file)
+        Scenario::parse_in(&text, &file, path.parent())
     }
 
-    /// Parses and validates scenario text; `file` names it in errors.
+    /// Parses and validates scenario text; `file` names it in errors. Relative paths in it
+    /// start from the current directory.
     pub fn parse(text: &str, file: &str) -> Result<(Scenario, Vec<Warning>), ScenarioError> {
+        Scenario::parse_in(text, file, None)
+    }
+
+    /// Parses and validates scenario text whose relative paths (`trajectory.file`) start
+    /// from `dir`; `file` names it in errors.
+    pub fn parse_in(
+        text: &str,
+        file: &str,
+        dir: Option<&std::path::Path>,
+    ) -> Result<(Scenario, Vec<Warning>), ScenarioError> {
         let de = toml::Deserializer::new(text);
         let raw: RawScenario = serde_path_to_error::deserialize(de).map_err(|e| {
             let path = e.path().to_string();
@@ -519,7 +574,7 @@ impl Scenario {
                 .unwrap_or_default();
             serde_error(file, &path, inner.message(), &place)
         })?;
-        let ctx = Ctx { file };
+        let ctx = Ctx { file, dir };
         validate(raw, &ctx)
     }
 }
@@ -771,6 +826,24 @@ fn validate(raw: RawScenario, ctx: &Ctx<'_>) -> Result<(Scenario, Vec<Warning>),
         Some(v) => Some(ctx.positive("robot.motor.voltage_limit", v)?),
         None => None,
     };
+    let voltage_limit_mode = match m.voltage_limit_mode.as_deref() {
+        None | Some("clamp") => LimitMode::Clamp,
+        Some("scale") => LimitMode::Scale,
+        Some(other) => {
+            return Err(ctx.invalid(
+                "robot.motor.voltage_limit_mode",
+                describe(&other),
+                "one of \"clamp\", \"scale\"",
+            ))
+        }
+    };
+    if m.voltage_limit_mode.is_some() && voltage_limit.is_none() {
+        return Err(ctx.invalid(
+            "robot.motor.voltage_limit_mode",
+            "a mode without robot.motor.voltage_limit",
+            "robot.motor.voltage_limit beside it (the mode says how that limit is applied)",
+        ));
+    }
 
     let reference = tables::trajectory(&raw.trajectory, ctx)?;
     let (controller, compare) = tables::controllers(&raw, &robot, ctx, &mut warnings)?;
@@ -802,6 +875,7 @@ fn validate(raw: RawScenario, ctx: &Ctx<'_>) -> Result<(Scenario, Vec<Warning>),
         duration,
         robot,
         voltage_limit,
+        voltage_limit_mode,
         reference,
         controller,
         plant,

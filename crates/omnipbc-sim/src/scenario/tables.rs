@@ -9,17 +9,11 @@ use crate::sim::Timing;
 pub(super) fn trajectory(
     t: &RawTrajectory,
     ctx: &Ctx<'_>,
-) -> Result<Reference<f64>, ScenarioError> {
-    let present = [
-        ("radius", t.radius.is_some()),
-        ("period", t.period.is_some()),
-        ("center", t.center.is_some()),
-        ("phase", t.phase.is_some()),
-        ("size", t.size.is_some()),
-        ("start", t.start.is_some()),
-        ("velocity", t.velocity.is_some()),
-        ("pose", t.pose.is_some()),
-    ];
+) -> Result<ScenarioReference, ScenarioError> {
+    let present = trajectory_keys(t);
+    if let Some(r) = super::tabulated::trajectory(t, &present, ctx)? {
+        return Ok(r);
+    }
     let center = |ctx: &Ctx<'_>| -> Result<[f64; 2], ScenarioError> {
         ctx.finite_all("trajectory.center", t.center.unwrap_or([0.0, 0.0]))
     };
@@ -89,7 +83,7 @@ pub(super) fn trajectory(
             return Err(ctx.invalid(
                 "trajectory.kind",
                 describe(&other),
-                "one of \"circle\", \"lemniscate\", \"line\", \"hold\"",
+                "one of \"circle\", \"lemniscate\", \"line\", \"hold\", \"waypoints\", \"file\", \"profile\"",
             ))
         }
     };
@@ -166,7 +160,36 @@ pub(super) fn trajectory(
         }
     };
     let reference = Reference { path, heading };
-    Ok(reference)
+    Ok(reference.into())
+}
+
+/// Which keys of `[trajectory]` (but `kind` and the `heading` table) are present.
+fn trajectory_keys(t: &RawTrajectory) -> [(&'static str, bool); 20] {
+    [
+        ("radius", t.radius.is_some()),
+        ("period", t.period.is_some()),
+        ("center", t.center.is_some()),
+        ("phase", t.phase.is_some()),
+        ("size", t.size.is_some()),
+        ("start", t.start.is_some()),
+        ("velocity", t.velocity.is_some()),
+        ("pose", t.pose.is_some()),
+        ("points", t.points.is_some()),
+        ("poses", t.poses.is_some()),
+        ("file", t.file.is_some()),
+        ("ends", t.ends.is_some()),
+        ("start_velocity", t.start_velocity.is_some()),
+        ("end_velocity", t.end_velocity.is_some()),
+        ("max_speed", t.max_speed.is_some()),
+        ("max_acceleration", t.max_acceleration.is_some()),
+        ("max_deceleration", t.max_deceleration.is_some()),
+        ("max_angular_rate", t.max_angular_rate.is_some()),
+        (
+            "max_angular_acceleration",
+            t.max_angular_acceleration.is_some(),
+        ),
+        ("start_time", t.start_time.is_some()),
+    ]
 }
 
 /// `[controller]` and every `[compare.<kind>]` table, with the kinds' own warnings.

@@ -261,7 +261,7 @@ fn sampled_loop_order_zero_order_hold() {
     let out = Simulator {
         plant: &Integrator3,
         sensor: &mut IdealSensor,
-        actuator: &mut VoltageLimit { limit: Some(5.5) },
+        actuator: &mut VoltageLimit::clamp(Some(5.5)),
         config: cfg,
     }
     .run(&mut c, &Still, &Vector3::zeros(), &Vector3::zeros());
@@ -318,7 +318,7 @@ fn issue18_breakpoint_not_after_t_fails_instead_of_hanging() {
     let out = Simulator {
         plant: &omnipbc_sim::plant::NominalPlant { model },
         sensor: &mut IdealSensor,
-        actuator: &mut VoltageLimit { limit: None },
+        actuator: &mut VoltageLimit::clamp(None),
         config: cfg,
     }
     .run(

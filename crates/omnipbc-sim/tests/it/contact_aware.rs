@@ -93,7 +93,7 @@ fn run_from<C: Controller<f64>>(
     let o = Simulator {
         plant: &SwitchedPlant { model },
         sensor: &mut RadiiSensor,
-        actuator: &mut VoltageLimit { limit: None },
+        actuator: &mut VoltageLimit::clamp(None),
         config: cfg,
     }
     .run(c, &reference, &(r0.q + e0), &r0.q_dot);

@@ -69,7 +69,7 @@ fn run<P: Plant, C: Controller<f64>>(
     let o = Simulator {
         plant,
         sensor: &mut IdealSensor,
-        actuator: &mut VoltageLimit { limit: None },
+        actuator: &mut VoltageLimit::clamp(None),
         config: *cfg,
     }
     .run(c, reference, &q0, &v0);

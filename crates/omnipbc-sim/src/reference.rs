@@ -1,0 +1,129 @@
+//! A scenario's reference: an analytic [`Reference`] of the core, or a tabulated one (the
+//! `waypoints`, `file` and `profile` kinds) whose tables this module owns and lends to the
+//! core's [`Piecewise`] at every sample (docs/scenario.md, `[trajectory]`).
+
+use omnipbc_core::trajectory::{
+    cubic_spline, min_time_profile, profile, unwrap_headings, Ends, Limits, Piece, Piecewise,
+    ProfileError, TableError,
+};
+use omnipbc_core::{RefSample, Reference, Trajectory};
+
+/// The tables of a piecewise-cubic reference: knots (s) and one cubic per interval and axis.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Table {
+    knots: Vec<f64>,
+    pieces: Vec<Piece<f64>>,
+}
+
+impl Table {
+    /// The C2 cubic spline through `rows` (`[t, x, y, theta]`, headings unwrapped first).
+    pub fn spline(rows: &[[f64; 4]], ends: Ends<f64>) -> Result<Table, TableError> {
+        let knots: Vec<f64> = rows.iter().map(|r| r[0]).collect();
+        let mut values: Vec<[f64; 3]> = rows.iter().map(|r| [r[1], r[2], r[3]]).collect();
+        unwrap_headings(&mut values);
+        let n = rows.len();
+        let mut scratch = vec![0.0; 2 * n];
+        let mut pieces = vec![[[0.0; 4]; 3]; n.saturating_sub(1)];
+        cubic_spline(&knots, &values, ends, &mut scratch, &mut pieces)?;
+        Ok(Table { knots, pieces })
+    }
+
+    /// The minimum-time profile through `poses` (`[x, y, theta]`, headings unwrapped first)
+    /// under `limits`, starting at rest at `start` s.
+    pub fn profile(
+        poses: &[[f64; 3]],
+        limits: &Limits<f64>,
+        start: f64,
+    ) -> Result<Table, ProfileError> {
+        let mut values = poses.to_vec();
+        unwrap_headings(&mut values);
+        let cap = profile::knots_needed(values.len()).max(1);
+        let mut knots = vec![0.0; cap];
+        let mut pieces = vec![[[0.0; 4]; 3]; cap - 1];
+        let used = min_time_profile(&values, limits, start, &mut knots, &mut pieces)?;
+        knots.truncate(used);
+        pieces.truncate(used - 1);
+        Ok(Table { knots, pieces })
+    }
+
+    /// The core's view of the tables.
+    pub fn view(&self) -> Option<Piecewise<'_, f64>> {
+        Piecewise::from_parts(&self.knots, &self.pieces)
+    }
+
+    /// The knots, s.
+    pub fn knots(&self) -> &[f64] {
+        &self.knots
+    }
+}
+
+/// Which `[trajectory] kind` a tabulated reference came from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum TableKind {
+    /// `waypoints`: timed poses in the scenario.
+    Waypoints,
+    /// `file`: timed poses in a CSV file.
+    File,
+    /// `profile`: poses traversed in minimum time under limits.
+    Profile,
+}
+
+/// The reference of a scenario.
+#[derive(Clone, Debug, PartialEq)]
+pub enum ScenarioReference {
+    /// `circle`, `lemniscate`, `line`, `hold` with a heading law.
+    Analytic(Reference<f64>),
+    /// `waypoints`, `file`, `profile`.
+    Tabulated {
+        /// The kind it came from.
+        kind: TableKind,
+        /// Its tables.
+        table: Table,
+    },
+}
+
+impl ScenarioReference {
+    /// A `profile`'s arrival time at its last pose, s (the last knot); `None` for the other
+    /// kinds.
+    pub fn arrival_time(&self) -> Option<f64> {
+        match self {
+            ScenarioReference::Tabulated {
+                kind: TableKind::Profile,
+                table,
+            } => table.knots.last().copied(),
+            _ => None,
+        }
+    }
+}
+
+impl From<Reference<f64>> for ScenarioReference {
+    fn from(r: Reference<f64>) -> Self {
+        ScenarioReference::Analytic(r)
+    }
+}
+
+impl Trajectory<f64> for ScenarioReference {
+    fn sample(&self, t: f64) -> RefSample<f64> {
+        match self {
+            ScenarioReference::Analytic(r) => r.sample(t),
+            ScenarioReference::Tabulated { table, .. } => match table.view() {
+                Some(p) => p.sample(t),
+                // Not reachable: a table is built with matching lengths.
+                None => RefSample {
+                    q: nalgebra::Vector3::repeat(f64::NAN),
+                    q_dot: nalgebra::Vector3::repeat(f64::NAN),
+                    q_ddot: nalgebra::Vector3::repeat(f64::NAN),
+                },
+            },
+        }
+    }
+
+    fn next_breakpoint(&self, t: f64) -> Option<f64> {
+        match self {
+            ScenarioReference::Analytic(r) => r.next_breakpoint(t),
+            ScenarioReference::Tabulated { table, .. } => {
+                table.view().and_then(|p| p.next_breakpoint(t))
+            }
+        }
+    }
+}
