@@ -23,7 +23,7 @@ impl Table {
         unwrap_headings(&mut values);
         let n = rows.len();
         let mut scratch = vec![0.0; 2 * n];
-        let mut pieces = vec![[[0.0; 4]; 3]; n.saturating_sub(1)];
+        let mut pieces = vec![[[0.0; 4]; 3]; n];
         cubic_spline(&knots, &values, ends, &mut scratch, &mut pieces)?;
         Ok(Table { knots, pieces })
     }
@@ -39,10 +39,10 @@ impl Table {
         unwrap_headings(&mut values);
         let cap = profile::knots_needed(values.len()).max(1);
         let mut knots = vec![0.0; cap];
-        let mut pieces = vec![[[0.0; 4]; 3]; cap - 1];
+        let mut pieces = vec![[[0.0; 4]; 3]; cap];
         let used = min_time_profile(&values, limits, start, &mut knots, &mut pieces)?;
         knots.truncate(used);
-        pieces.truncate(used - 1);
+        pieces.truncate(used);
         Ok(Table { knots, pieces })
     }
 

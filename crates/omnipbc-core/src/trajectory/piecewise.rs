@@ -24,7 +24,10 @@
 //! `|s'' - f''| <= 3/8 h^2 max|f''''|`.
 //!
 //! Outside the knots the reference holds the end pose at rest: `q_d = q(t_0)` before the
-//! first knot and `q(t_n)` after the last, with zero velocity and acceleration. Every knot is
+//! first knot and `q(t_n)` after the last, with zero velocity and acceleration. The tables
+//! hold one piece per knot: `pieces[i]` on `[t_i, t_i+1)` for `i < n`, and `pieces[n]` the pose
+//! held from `t_n` on (its constant coefficients; the rest are zero), so that the last
+//! waypoint is reproduced exactly rather than as the last cubic evaluated at its end. Every knot is
 //! a breakpoint ([`Trajectory::next_breakpoint`]): the third derivative jumps there, so an
 //! integrator stops on it.
 
@@ -54,7 +57,7 @@ pub enum TableError {
         /// The row (0-based).
         index: usize,
     },
-    /// The slices' lengths do not fit (`pieces = knots - 1`, the scratch `2 knots`).
+    /// The slices' lengths do not fit (`pieces = knots`, the scratch `2 knots`).
     Length {
         /// The length needed.
         needed: usize,
@@ -105,13 +108,14 @@ fn check_knots<T: Real>(knots: &[T]) -> Result<(), TableError> {
 }
 
 impl<'a, T: Real> Piecewise<'a, T> {
-    /// The reference of `pieces[i]` on `[knots[i], knots[i+1])`; knots strictly increasing
-    /// and finite, `pieces.len() == knots.len() - 1`.
+    /// The reference of `pieces[i]` on `[knots[i], knots[i+1])` and the pose of
+    /// `pieces[n]` held from the last knot on; knots strictly increasing and finite,
+    /// `pieces.len() == knots.len()`.
     pub fn new(knots: &'a [T], pieces: &'a [Piece<T>]) -> Result<Self, TableError> {
         check_knots(knots)?;
-        if pieces.len() + 1 != knots.len() {
+        if pieces.len() != knots.len() {
             return Err(TableError::Length {
-                needed: knots.len() - 1,
+                needed: knots.len(),
                 given: pieces.len(),
             });
         }
@@ -123,8 +127,7 @@ impl<'a, T: Real> Piecewise<'a, T> {
     /// checked here (O(1), for a caller that keeps the tables and views them at every
     /// sample). Knots that are not increasing give a meaningless reference, never a panic.
     pub fn from_parts(knots: &'a [T], pieces: &'a [Piece<T>]) -> Option<Self> {
-        (!pieces.is_empty() && pieces.len() + 1 == knots.len())
-            .then_some(Piecewise { knots, pieces })
+        (knots.len() >= 2 && pieces.len() == knots.len()).then_some(Piecewise { knots, pieces })
     }
 
     /// The first knot, s.
@@ -148,16 +151,10 @@ impl<'a, T: Real> Piecewise<'a, T> {
         self.pieces
     }
 
-    /// The pose of `pieces[i]` at its own start or, for `i = n`, at the last knot.
+    /// The pose at knot `i` (the constant coefficients of `pieces[i]`).
     fn pose_at_knot(&self, i: usize) -> Vector3<T> {
-        let n = self.pieces.len();
-        if i < n {
-            let c = &self.pieces[i];
-            Vector3::new(c[0][0], c[1][0], c[2][0])
-        } else {
-            let h = self.knots[n] - self.knots[n - 1];
-            eval(&self.pieces[n - 1], h).0
-        }
+        let c = &self.pieces[i];
+        Vector3::new(c[0][0], c[1][0], c[2][0])
     }
 }
 
@@ -183,7 +180,7 @@ fn eval<T: Real>(c: &Piece<T>, s: T) -> (Vector3<T>, Vector3<T>, Vector3<T>) {
 
 impl<T: Real> Trajectory<T> for Piecewise<'_, T> {
     fn sample(&self, t: T) -> RefSample<T> {
-        let n = self.pieces.len();
+        let n = self.knots.len() - 1;
         let at_rest = |q: Vector3<T>| RefSample {
             q,
             q_dot: Vector3::zeros(),
@@ -225,7 +222,7 @@ pub enum Ends<T> {
 }
 
 /// The interpolating cubic spline of the poses `values` at `times` with the end conditions
-/// `ends`, written into `pieces` (length `times.len() - 1`). `scratch` (length at least
+/// `ends`, written into `pieces` (length `times.len()`: the last holds the final pose). `scratch` (length at least
 /// `2 times.len()`) holds the tridiagonal solve. No allocation; O(n).
 ///
 /// The spline is computed from its second derivatives `m_i` at the knots (the "moments"):
@@ -251,9 +248,9 @@ pub fn cubic_spline<T: Real>(
             given: values.len(),
         });
     }
-    if pieces.len() != n {
+    if pieces.len() != n1 {
         return Err(TableError::Length {
-            needed: n,
+            needed: n1,
             given: pieces.len(),
         });
     }
@@ -330,7 +327,8 @@ pub fn cubic_spline<T: Real>(
         for i in (0..n).rev() {
             dp[i] = dp[i] - cp[i] * dp[i + 1];
         }
-        for (i, p) in pieces.iter_mut().enumerate() {
+        pieces[n][axis] = [y(n), zero, zero, zero];
+        for (i, p) in pieces[..n].iter_mut().enumerate() {
             let (m0, m1, hi) = (dp[i], dp[i + 1], h(i));
             p[axis] = [
                 y(i),

@@ -61,9 +61,9 @@ pub enum ProfileError {
         /// 0-based.
         index: usize,
     },
-    /// The knot and piece buffers are too short: `needed` knots.
+    /// The knot and piece buffers are too short: `needed` entries each.
     Capacity {
-        /// Knots needed (pieces: one fewer).
+        /// Knots (and pieces) needed.
         needed: usize,
     },
     /// The times computed are not strictly increasing (limits so large or small that the
@@ -113,8 +113,9 @@ pub fn unit_profile<T: Real>(v: T, a: T, dec: T) -> (T, T, T, T) {
 }
 
 /// Writes the minimum-time profile through `waypoints` (starting at rest at `start`, s)
-/// into `knots` and `pieces`, and returns how many knots it used (`pieces`: one fewer). The
-/// buffers need [`knots_needed`] knots; headings are taken as given (unwrap them first).
+/// into `knots` and `pieces`, and returns how many knots it used (and pieces: the last holds
+/// the final waypoint exactly). The buffers need [`knots_needed`] entries each; headings are
+/// taken as given (unwrap them first).
 pub fn min_time_profile<T: Real>(
     waypoints: &[[T; 3]],
     limits: &Limits<T>,
@@ -126,7 +127,7 @@ pub fn min_time_profile<T: Real>(
         return Err(ProfileError::TooFew);
     }
     let needed = knots_needed(waypoints.len());
-    if knots.len() < needed || pieces.len() + 1 < needed {
+    if knots.len() < needed || pieces.len() < needed {
         return Err(ProfileError::Capacity { needed });
     }
     for (i, w) in waypoints.iter().enumerate() {
@@ -206,7 +207,10 @@ pub fn min_time_profile<T: Real>(
         }
         // The segment ends exactly at its waypoint: the next piece starts from it.
     }
+    let last = waypoints[waypoints.len() - 1];
+    pieces[k] = core::array::from_fn(|axis| [last[axis], zero, zero, zero]);
     let used = k + 1;
-    super::piecewise::Piecewise::new(&knots[..used], &pieces[..k]).map_err(ProfileError::Table)?;
+    super::piecewise::Piecewise::new(&knots[..used], &pieces[..used])
+        .map_err(ProfileError::Table)?;
     Ok(used)
 }

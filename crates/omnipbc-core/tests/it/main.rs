@@ -6,3 +6,4 @@ mod controller;
 mod energy;
 mod laws;
 mod model;
+mod tables;
