@@ -188,6 +188,10 @@ pub fn model(
             damping_at_speed_constant(&s.robot, 330.0),
         )
     });
+    let limits = s
+        .voltage_limit
+        .map(|u| analysis::motion_limits(&model, u));
+    let arrival = s.reference.arrival_time();
     if as_json {
         let mut doc = json!({
             "scenario": s.name,
@@ -225,6 +229,12 @@ pub fn model(
         });
         if sheet.is_none() {
             doc["design_skipped"] = json!(design_skipped);
+        }
+        if let Some(l) = &limits {
+            doc["motion_limits"] = motion_limits_json(l);
+        }
+        if let Some(t) = arrival {
+            doc["reference_arrival_time_s"] = json!(t);
         }
         if let Some((d328, d330)) = paper {
             doc["paper_comparison"] = json!({
@@ -288,6 +298,12 @@ pub fn model(
             );
         }
     }
+    if let Some(l) = &limits {
+        print_motion_limits(l);
+    }
+    if let Some(t) = arrival {
+        println!("the profile reference arrives at its last pose at t = {t:.6} s");
+    }
     println!(
         "closed loop, {name} with {}, at constant heading (docs/analysis.md):",
         gains_text(&gains)
@@ -331,6 +347,37 @@ pub fn model(
         None => println!("does this robot need damping injection? not asked: {design_skipped}"),
     }
     Ok(())
+}
+
+fn motion_limits_json(l: &analysis::MotionLimits) -> Value {
+    json!({
+        "voltage_limit_v": l.voltage_limit,
+        "speed_any_direction_m_s": l.speed_any_direction,
+        "speed_best_direction_m_s": l.speed_best_direction,
+        "acceleration_any_direction_m_s2": l.acceleration_any_direction,
+        "acceleration_best_direction_m_s2": l.acceleration_best_direction,
+        "angular_rate_rad_s": l.angular_rate,
+        "angular_acceleration_rad_s2": l.angular_acceleration,
+    })
+}
+
+fn print_motion_limits(l: &analysis::MotionLimits) {
+    println!(
+        "at the voltage limit of {} V (eq. 5 at constant heading, docs/model.md):",
+        l.voltage_limit
+    );
+    println!(
+        "  straight line, every direction: speed {:.4} m/s = 3 U / (2 D_x), acceleration from rest {:.4} m/s^2 = 3 U / (2 M_x), together M_x a + D_x v <= 3 U / 2",
+        l.speed_any_direction, l.acceleration_any_direction
+    );
+    println!(
+        "  straight line, midway between wheel axes: speed {:.4} m/s = sqrt(3) U / D_x, acceleration from rest {:.4} m/s^2 = sqrt(3) U / M_x",
+        l.speed_best_direction, l.acceleration_best_direction
+    );
+    println!(
+        "  rotation on the spot: rate {:.4} rad/s = 3 L_0 U / D_theta, acceleration from rest {:.4} rad/s^2 = 3 L_0 U / M_theta",
+        l.angular_rate, l.angular_acceleration
+    );
 }
 
 /// The kind's keys and values, `kp = [20, 20, 20], ...`, as the closed-loop header prints them.

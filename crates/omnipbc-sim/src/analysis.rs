@@ -319,6 +319,56 @@ pub fn design(model: &Model<f64>, kp: &[f64; 3], kd: &[f64; 3], target: Target) 
     core::array::from_fn(|i| design_axis(m[i], d[i], kp[i], kd[i], target))
 }
 
+/// The motion the robot can hold at its voltage limit `U`, from eq. (5) at constant heading
+/// (`C = 0`, since `C` is proportional to `theta'`).
+///
+/// Translation at speed `v` and acceleration `a` along the body direction `psi` needs
+/// `B u = M q'' + D q'`, and `B_0^-1 = B_0^T diag(2/3, 2/3, 1 / (3 L_0^2))` gives wheel `i`
+/// (driving along the unit vector `n_i` at 0, 120 and 240 degrees) the voltage
+/// `u_i = (2/3) (M_x a + D_x v) cos(psi - phi_i)` for `a` parallel to `v`. The largest
+/// `|cos(psi - phi_i)|` over the wheels lies between `cos 30 deg = sqrt(3)/2` (between two
+/// wheel axes) and 1 (along a wheel axis), so at `|u_i| <= U`:
+/// - in every direction: `M_x a + D_x v <= 3 U / 2`, i.e. speed `3 U / (2 D_x)` and
+///   acceleration from rest `3 U / (2 M_x)`;
+/// - in the best directions (midway between wheel axes): `M_x a + D_x v <= sqrt(3) U`.
+///
+/// Rotation on the spot: `u_i = (M_theta alpha + D_theta omega) / (3 L_0)` on every wheel,
+/// so `M_theta alpha + D_theta omega <= 3 L_0 U`: rate `3 L_0 U / D_theta`, acceleration from
+/// rest `3 L_0 U / M_theta`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MotionLimits {
+    /// V, the limit `U` these are for.
+    pub voltage_limit: f64,
+    /// m/s held in every direction: `3 U / (2 D_x)`.
+    pub speed_any_direction: f64,
+    /// m/s held midway between wheel axes: `sqrt(3) U / D_x`.
+    pub speed_best_direction: f64,
+    /// m/s^2 from rest in every direction: `3 U / (2 M_x)`.
+    pub acceleration_any_direction: f64,
+    /// m/s^2 from rest midway between wheel axes: `sqrt(3) U / M_x`.
+    pub acceleration_best_direction: f64,
+    /// rad/s held on the spot: `3 L_0 U / D_theta`.
+    pub angular_rate: f64,
+    /// rad/s^2 from rest on the spot: `3 L_0 U / M_theta`.
+    pub angular_acceleration: f64,
+}
+
+/// [`MotionLimits`] of `model` at the voltage limit `u_max` (V).
+pub fn motion_limits(model: &Model<f64>, u_max: f64) -> MotionLimits {
+    let (m, d) = (model.mass_diag(), model.damping_diag());
+    let l0 = model.l0();
+    let sqrt3 = 3f64.sqrt();
+    MotionLimits {
+        voltage_limit: u_max,
+        speed_any_direction: 1.5 * u_max / d.x,
+        speed_best_direction: sqrt3 * u_max / d.x,
+        acceleration_any_direction: 1.5 * u_max / m.x,
+        acceleration_best_direction: sqrt3 * u_max / m.x,
+        angular_rate: 3.0 * l0 * u_max / d.z,
+        angular_acceleration: 3.0 * l0 * u_max / m.z,
+    }
+}
+
 /// D's two parts per unit of `n^2 / r^2` (Remark 1): viscous friction `b_0` and the back-EMF
 /// term `k_t k_b / R_a`, both N m s/rad at the motor shaft.
 pub fn damping_parts(p: &RobotParams<f64>) -> (f64, f64) {
@@ -441,9 +491,49 @@ mod tests {
     use super::*;
     use crate::report;
     use crate::scenario::Scenario;
+    use nalgebra::Vector3;
 
     fn close(a: f64, b: f64, rel: f64) -> bool {
         (a - b).abs() <= rel * b.abs().max(1e-300)
+    }
+
+    #[test]
+    fn motion_limits_are_the_extremes_over_directions_of_b_inverse() {
+        // Independently: for each body direction psi, the voltages B^-1 (D v e_psi) of a
+        // unit speed (and B^-1 M a e_psi of a unit acceleration from rest) from the core's
+        // B^-1; the speed at the limit is U / max_i |u_i|. Its minimum over psi is the "any
+        // direction" closed form, its maximum the "best direction" one.
+        let model = Model::new(RobotParams::<f64>::paper()).expect("paper");
+        let u_max = 12.0;
+        let lim = motion_limits(&model, u_max);
+        let b_inv = model.input_inverse(0.0);
+        let (m, d) = (model.mass_diag(), model.damping_diag());
+        let (mut v_lo, mut v_hi, mut a_lo, mut a_hi) = (f64::MAX, 0.0f64, f64::MAX, 0.0f64);
+        let n = 36_000;
+        for k in 0..n {
+            let psi = 2.0 * std::f64::consts::PI * k as f64 / n as f64;
+            let e = Vector3::new(psi.cos(), psi.sin(), 0.0);
+            let v = u_max / (b_inv * e.component_mul(&d)).amax();
+            let a = u_max / (b_inv * e.component_mul(&m)).amax();
+            (v_lo, v_hi) = (v_lo.min(v), v_hi.max(v));
+            (a_lo, a_hi) = (a_lo.min(a), a_hi.max(a));
+        }
+        // The grid has 0 and 30 degrees on it: the extremes are met to rounding.
+        assert!(close(v_lo, lim.speed_any_direction, 1e-12), "{v_lo}");
+        assert!(close(v_hi, lim.speed_best_direction, 1e-12), "{v_hi}");
+        assert!(close(a_lo, lim.acceleration_any_direction, 1e-12), "{a_lo}");
+        assert!(close(a_hi, lim.acceleration_best_direction, 1e-12), "{a_hi}");
+        let z = Vector3::new(0.0, 0.0, 1.0);
+        let w = u_max / (b_inv * z.component_mul(&d)).amax();
+        let al = u_max / (b_inv * z.component_mul(&m)).amax();
+        assert!(close(w, lim.angular_rate, 1e-12), "{w}");
+        assert!(close(al, lim.angular_acceleration, 1e-12), "{al}");
+        // And eq. (5) itself: with u = U on every wheel, the plant is at rest in acceleration
+        // exactly at the rotation rate of the closed form.
+        let u = Vector3::repeat(u_max);
+        let q_dot = Vector3::new(0.0, 0.0, lim.angular_rate);
+        let acc = model.acceleration(&Vector3::zeros(), &q_dot, &u);
+        assert!(acc.norm() < 1e-9, "{acc}");
     }
 
     #[test]

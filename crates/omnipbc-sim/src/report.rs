@@ -181,6 +181,10 @@ pub struct MetricsDoc {
     /// that estimate from the true pose; absent when the controller reads the true pose.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub estimate: Option<EstimateDoc>,
+    /// s: when a `profile` reference arrives at its last pose (the end of its last phase);
+    /// absent for the other trajectory kinds.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub reference_arrival_time_s: Option<f64>,
 }
 
 #[derive(Clone, Debug, Serialize)]
@@ -319,6 +323,7 @@ impl Run {
                     empty,
                 )),
             },
+            reference_arrival_time_s: self.scenario.reference.arrival_time(),
         }
     }
 
