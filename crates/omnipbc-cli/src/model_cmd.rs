@@ -188,9 +188,7 @@ pub fn model(
             damping_at_speed_constant(&s.robot, 330.0),
         )
     });
-    let limits = s
-        .voltage_limit
-        .map(|u| analysis::motion_limits(&model, u));
+    let limits = s.voltage_limit.map(|u| analysis::motion_limits(&model, u));
     let arrival = s.reference.arrival_time();
     if as_json {
         let mut doc = json!({

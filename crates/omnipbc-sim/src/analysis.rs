@@ -522,7 +522,10 @@ mod tests {
         assert!(close(v_lo, lim.speed_any_direction, 1e-12), "{v_lo}");
         assert!(close(v_hi, lim.speed_best_direction, 1e-12), "{v_hi}");
         assert!(close(a_lo, lim.acceleration_any_direction, 1e-12), "{a_lo}");
-        assert!(close(a_hi, lim.acceleration_best_direction, 1e-12), "{a_hi}");
+        assert!(
+            close(a_hi, lim.acceleration_best_direction, 1e-12),
+            "{a_hi}"
+        );
         let z = Vector3::new(0.0, 0.0, 1.0);
         let w = u_max / (b_inv * z.component_mul(&d)).amax();
         let al = u_max / (b_inv * z.component_mul(&m)).amax();

@@ -10,4 +10,5 @@ mod odometry;
 mod plant_true;
 mod scenario_controllers;
 mod state_columns;
+mod tabulated;
 mod wheels;
