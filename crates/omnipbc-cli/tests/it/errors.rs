@@ -42,7 +42,73 @@ fn text_cases() -> Vec<Case> {
         "",
     );
     let pd_plus = e("kind = \"passivity\"", "kind = \"pd-plus\"");
+    let motor = |extra: &str| e("gear_ratio = ", &format!("gear_ratio = 185.7\n{extra}"));
+    let traj = |body: &str| with_trajectory(&p, body);
     vec![
+        case(
+            "voltage-limit-mode-unknown",
+            motor("voltage_limit = 12.0\nvoltage_limit_mode = \"clip\""),
+            "robot.motor.voltage_limit_mode",
+            "found \"clip\"",
+            "one of \"clamp\", \"scale\"",
+        ),
+        case(
+            "voltage-limit-mode-without-limit",
+            motor("voltage_limit_mode = \"scale\""),
+            "robot.motor.voltage_limit_mode",
+            "a mode without robot.motor.voltage_limit",
+            "robot.motor.voltage_limit beside it",
+        ),
+        case(
+            "waypoints-unsorted",
+            traj("kind = \"waypoints\"\npoints = [[0.0, 0.8, 0.0, 0.0], [2.0, 0.9, 0.0, 0.0], [1.0, 1.0, 0.0, 0.0]]"),
+            "trajectory.points[2][0]",
+            "t = 1, not after t = 2",
+            "times strictly increasing",
+        ),
+        case(
+            "waypoints-too-few",
+            traj("kind = \"waypoints\"\npoints = [[0.0, 0.8, 0.0, 0.0]]"),
+            "trajectory.points",
+            "1 row,",
+            "at least 2 timed poses",
+        ),
+        case(
+            "waypoints-with-heading",
+            e("kind = \"circle\"", "kind = \"waypoints\"\npoints = [[0.0, 0.8, 0.0, 0.0], [2.0, 0.9, 0.0, 0.0]]")
+                .replace("radius = 0.8\nperiod = 30.0\n", ""),
+            "trajectory.heading",
+            "a [trajectory.heading] table with kind = \"waypoints\"",
+            "the heading is the table's theta",
+        ),
+        case(
+            "spline-ends-unknown",
+            traj("kind = \"waypoints\"\npoints = [[0.0, 0.8, 0.0, 0.0], [2.0, 0.9, 0.0, 0.0]]\nends = \"free\""),
+            "trajectory.ends",
+            "found \"free\"",
+            "one of \"clamped\", \"natural\"",
+        ),
+        case(
+            "profile-repeated-pose",
+            traj("kind = \"profile\"\nposes = [[0.8, 0.0, 0.0], [1.0, 0.0, 0.0], [1.0, 0.0, 0.0]]\nmax_speed = 0.1\nmax_acceleration = 0.5"),
+            "trajectory.poses[2]",
+            "[1.0, 0.0, 0.0], the pose before it again",
+            "each pose different from the one before it",
+        ),
+        case(
+            "profile-turn-unlimited",
+            traj("kind = \"profile\"\nposes = [[0.8, 0.0, 0.0], [0.8, 0.0, 1.0]]\nmax_speed = 0.1\nmax_acceleration = 0.5"),
+            "trajectory.max_angular_acceleration",
+            "the segment to poses[1] only turns",
+            "bounds a turn on the spot",
+        ),
+        case(
+            "profile-no-speed",
+            traj("kind = \"profile\"\nposes = [[0.8, 0.0, 0.0], [1.0, 0.0, 0.0]]\nmax_acceleration = 0.5"),
+            "trajectory.max_speed",
+            "nothing (the key is missing)",
+            "the largest speed in m/s",
+        ),
         case(
             "unknown-key",
             e("mass = ", "masss = 33.0"),
@@ -484,6 +550,62 @@ fn text_cases() -> Vec<Case> {
     ]
 }
 
+/// The paper scenario with its `[trajectory]` and `[trajectory.heading]` tables replaced by
+/// `[trajectory]` with `body`.
+fn with_trajectory(p: &str, body: &str) -> String {
+    let old = "[trajectory]\nkind = \"circle\"\nradius = 0.8\nperiod = 30.0\n\n[trajectory.heading]\nkind = \"ramp\"\nstart = 10.0\nrate = 0.32\n";
+    assert!(p.contains(old), "the base scenario's trajectory tables");
+    p.replace(old, &format!("[trajectory]\n{body}\n"))
+}
+
+/// The cases of a `file` trajectory: (id, CSV text, what the message must hold).
+fn file_cases() -> Vec<(&'static str, &'static str, &'static str, &'static str)> {
+    vec![
+        (
+            "trajectory-file-unsorted",
+            "t,x,y,theta\n0,0.8,0,0\n2,0.9,0,0\n1,1.0,0,0\n",
+            "line 4, column 1 (t): 1, before line 3 (t = 2)",
+            "times strictly increasing",
+        ),
+        (
+            "trajectory-file-duplicate-time",
+            "0,0.8,0,0\n1,0.9,0,0\n1,1.0,0,0\n",
+            "line 3, column 1 (t): 1, the same time as line 2 (t = 1)",
+            "times strictly increasing",
+        ),
+        (
+            "trajectory-file-nan",
+            "t,x,y,theta\n0,0.8,0,0\n1,NaN,0,0\n",
+            "line 3, column 2 (x): NaN",
+            "a finite number",
+        ),
+        (
+            "trajectory-file-not-a-number",
+            "t,x,y,theta\n0,0.8,0,0\n1,0.9,north,0\n",
+            "line 3, column 3 (y): \"north\"",
+            "a number",
+        ),
+        (
+            "trajectory-file-too-few-rows",
+            "t,x,y,theta\n0,0.8,0,0\n",
+            "1 row of data",
+            "at least 2 rows t, x, y, theta",
+        ),
+        (
+            "trajectory-file-columns",
+            "t,x,y,theta\n0,0.8,0\n",
+            "line 2: 3 columns",
+            "4 columns per line: t, x, y, theta",
+        ),
+        (
+            "trajectory-file-header",
+            "time,x,y,heading\n0,0.8,0,0\n",
+            "line 1: the header \"time,x,y,heading\"",
+            "the header t,x,y,theta",
+        ),
+    ]
+}
+
 /// The first line of stderr with the scratch directory's path taken out.
 fn message(o: &std::process::Output, dir: &Path) -> String {
     let prefix = format!("{}/", dir.display());
@@ -578,6 +700,39 @@ fn every_class_of_bad_input_exits_2_names_key_found_expected_and_writes_nothing(
             failures.push(format!("{}: left {:?}", c.id, listing(tmp.path())));
         }
     }
+
+    // `file` trajectories: the CSV beside the scenario, named relative to it.
+    let file_scenario = with_trajectory(&paper(), "kind = \"file\"\nfile = \"t.csv\"");
+    for (id, csv, found, expected) in file_cases() {
+        let tmp = tempfile::tempdir().expect("tempdir");
+        std::fs::write(tmp.path().join("t.csv"), csv).expect("write csv");
+        let o = run_text(tmp.path(), &file_scenario, &[]);
+        check(
+            id,
+            &o,
+            tmp.path(),
+            "trajectory.file",
+            &format!("\"t.csv\" {found}").replace("\"t.csv\" 1 row", "\"t.csv\": 1 row"),
+            expected,
+            &mut failures,
+            &mut messages,
+        );
+        if listing(tmp.path()) != ["s.toml", "t.csv"] {
+            failures.push(format!("{id}: left {:?}", listing(tmp.path())));
+        }
+    }
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let o = run_text(tmp.path(), &file_scenario, &[]);
+    check(
+        "trajectory-file-missing",
+        &o,
+        tmp.path(),
+        "trajectory.file",
+        "\"t.csv\", a file that cannot be read (No such file or directory",
+        "a readable CSV file of t, x, y, theta",
+        &mut failures,
+        &mut messages,
+    );
 
     // Files that cannot be read.
     let tmp = tempfile::tempdir().expect("tempdir");

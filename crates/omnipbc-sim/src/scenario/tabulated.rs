@@ -51,7 +51,7 @@ pub(super) fn trajectory(
             let table = Table::spline(&rows, ends(t, ctx)?).map_err(|e| match e {
                 TableError::TooFew { knots } => ctx.invalid(
                     "trajectory.points",
-                    format!("{knots} rows"),
+                    rows_text(knots),
                     "at least 2 timed poses [t, x, y, theta]",
                 ),
                 TableError::NotIncreasing { index } => ctx.invalid(
@@ -178,6 +178,11 @@ fn ends(t: &RawTrajectory, ctx: &Ctx<'_>) -> Result<Ends<f64>, ScenarioError> {
     }
 }
 
+/// `1 row`, `0 rows`, `3 rows`.
+fn rows_text(n: usize) -> String {
+    format!("{n} row{}", if n == 1 { "" } else { "s" })
+}
+
 const COLUMNS: [&str; 4] = ["t", "x", "y", "theta"];
 
 /// The rows of a CSV file of `t, x, y, theta` (s, m, m, rad), one pose per line. An optional
@@ -189,7 +194,7 @@ fn read_csv(name: &str, ctx: &Ctx<'_>) -> Result<Vec<[f64; 4]>, ScenarioError> {
         None => std::path::PathBuf::from(name),
     };
     let key = "trajectory.file";
-    let shown = crate::text::quoted(name);
+    let shown = describe(&name);
     let text = std::fs::read_to_string(&path).map_err(|e| {
         ctx.invalid(
             key,
@@ -211,7 +216,7 @@ fn read_csv(name: &str, ctx: &Ctx<'_>) -> Result<Vec<[f64; 4]>, ScenarioError> {
             if fields != COLUMNS {
                 return Err(ctx.invalid(
                     key,
-                    format!("{shown} line {line}: the header {}", crate::text::quoted(l)),
+                    format!("{shown} line {line}: the header {}", describe(&l)),
                     "the header t,x,y,theta (or none: numbers from the first line)",
                 ));
             }
@@ -230,7 +235,7 @@ fn read_csv(name: &str, ctx: &Ctx<'_>) -> Result<Vec<[f64; 4]>, ScenarioError> {
         for (c, f) in fields.iter().enumerate() {
             let at = format!("{shown} line {line}, column {} ({})", c + 1, COLUMNS[c]);
             let v: f64 = f.parse().map_err(|_| {
-                ctx.invalid(key, format!("{at}: {}", crate::text::quoted(f)), "a number")
+                ctx.invalid(key, format!("{at}: {}", describe(f)), "a number")
             })?;
             if !v.is_finite() {
                 return Err(ctx.invalid(key, format!("{at}: {}", num(v)), "a finite number"));
@@ -261,7 +266,7 @@ fn read_csv(name: &str, ctx: &Ctx<'_>) -> Result<Vec<[f64; 4]>, ScenarioError> {
     if rows.len() < 2 {
         return Err(ctx.invalid(
             key,
-            format!("{shown}: {} rows of data", rows.len()),
+            format!("{shown}: {} of data", rows_text(rows.len())),
             "at least 2 rows t, x, y, theta (a spline needs one interval)",
         ));
     }
