@@ -32,6 +32,7 @@ const NEW_METRICS_KEYS: &[&str] = &[
     "passivity.inequality_tolerance",
     "stability_along_run",
     "sampled_data",
+    "reference_arrival_time_s",
 ];
 
 /// `json` without the keys in `drop` (dotted paths into objects).

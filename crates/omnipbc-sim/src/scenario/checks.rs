@@ -455,7 +455,7 @@ pub fn feedforward_peak(s: &Scenario, model: &Model<f64>, limit: f64) -> Feedfor
 }
 
 /// A length above which a value in metres is taken for millimetres typed as metres (the
-/// paper's wheel radius is 0.0325 m, its contact radius 0.186 m).
+/// paper's wheel radius is 0.06 m, its contact radius 0.147 m to 0.236 m).
 pub const MAX_PLAUSIBLE_WHEEL_RADIUS_M: f64 = 0.5;
 /// Likewise for the contact radius `L_0` (the robot's half width), m.
 pub const MAX_PLAUSIBLE_CONTACT_RADIUS_M: f64 = 5.0;

@@ -234,9 +234,9 @@ fn read_csv(name: &str, ctx: &Ctx<'_>) -> Result<Vec<[f64; 4]>, ScenarioError> {
         let mut row = [0.0; 4];
         for (c, f) in fields.iter().enumerate() {
             let at = format!("{shown} line {line}, column {} ({})", c + 1, COLUMNS[c]);
-            let v: f64 = f.parse().map_err(|_| {
-                ctx.invalid(key, format!("{at}: {}", describe(f)), "a number")
-            })?;
+            let v: f64 = f
+                .parse()
+                .map_err(|_| ctx.invalid(key, format!("{at}: {}", describe(f)), "a number"))?;
             if !v.is_finite() {
                 return Err(ctx.invalid(key, format!("{at}: {}", num(v)), "a finite number"));
             }
