@@ -325,7 +325,8 @@ pub fn cubic_spline<T: Real>(
         }
         // Back substitution: the moments overwrite dp.
         for i in (0..n).rev() {
-            dp[i] = dp[i] - cp[i] * dp[i + 1];
+            let next = dp[i + 1];
+            dp[i] -= cp[i] * next;
         }
         pieces[n][axis] = [y(n), zero, zero, zero];
         for (i, p) in pieces[..n].iter_mut().enumerate() {

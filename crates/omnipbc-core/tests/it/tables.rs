@@ -2,6 +2,8 @@
 //! limit's two modes. Expected values from closed forms: the spline's defining conditions,
 //! the exact error of central differences on a cubic, Hall and Meyer's interpolation bounds,
 //! and the bang-bang profile's arrival times.
+// Axis loops index several arrays (x, y, theta) at once.
+#![allow(clippy::needless_range_loop)]
 
 use omnipbc_core::trajectory::{
     cubic_spline, min_time_profile, profile::knots_needed, unwrap_headings, Ends, Limits, Piece,
@@ -265,8 +267,8 @@ fn every_knot_is_the_next_breakpoint_and_none_follows_the_last() {
 
 #[test]
 fn bad_tables_are_refused_with_the_row() {
-    let mut scratch = vec![0.0; 8];
-    let mut pieces = vec![[[0.0; 4]; 3]; 4];
+    let mut scratch = [0.0; 8];
+    let mut pieces = [[[0.0; 4]; 3]; 4];
     let v = [[0.0; 3]; 4];
     let mut run = |t: &[f64], v: &[[f64; 3]]| {
         let n = t.len();
