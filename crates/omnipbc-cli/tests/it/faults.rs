@@ -83,9 +83,15 @@ fn unstable_sampled_loop_warns_then_fails_with_partial_output() {
     let o = run_text(tmp.path(), &text, &[]);
     let err = stderr(&o);
     assert_eq!(
-        err.matches("warning: ").count(),
+        err.matches("has spectral radius").count(),
         3,
         "one warning per axis: {err}"
+    );
+    // And 0.1 s is longer than the plant's slow time constant (the plausibility warning).
+    assert_eq!(err.matches("warning: ").count(), 4, "{err}");
+    assert!(
+        err.contains("longer than the theta axis' slow time constant"),
+        "{err}"
     );
     assert!(err.contains("controller.sample_time: found 0.1 s with kp[0] = 100000"));
     assert!(err.contains("the state diverged"), "{err}");

@@ -277,8 +277,10 @@ fn seeds() -> Vec<String> {
         .collect();
     assert!(v.len() >= 4, "seeds: {files:?}");
     for (t, p) in v.iter().zip(&files) {
+        // A `file` trajectory's CSV is beside its scenario (mutants run elsewhere and are
+        // refused for the missing file, which the fuzzers accept as a clear error).
         assert!(
-            Scenario::parse(t, "seed.toml").is_ok(),
+            Scenario::parse_in(t, "seed.toml", p.parent()).is_ok(),
             "{}: a seed must be valid",
             p.display()
         );
