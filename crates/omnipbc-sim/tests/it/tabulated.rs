@@ -12,22 +12,29 @@ fn repo() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
 }
 
-const ROBOT: &str = r#"
-[robot]
-mass = 33.0
-inertia = 1.35
-wheel_radius = 0.06
-contact_radius_inner = 0.147
-contact_radius_outer = 0.236
+/// The paper scenario, whose `[robot]` tables the scenarios here take.
+const PAPER: &str = include_str!("../../../../scenarios/paper-circle-nominal.toml");
 
-[robot.motor]
-rotor_inertia = 3.15e-5
-viscous_friction = 1.04e-4
-torque_constant = 0.0292
-speed_constant = 328.0
-armature_resistance = 0.61
-gear_ratio = 185.7
-"#;
+/// `[robot]` and `[robot.motor]` of the paper scenario, each line starting with an edit's
+/// `from` replaced by its `to`.
+fn robot_with(edits: &[(&str, &str)]) -> String {
+    let (a, b) = (
+        PAPER.find("[robot]").expect("[robot]"),
+        PAPER.find("[trajectory]").expect("[trajectory]"),
+    );
+    let mut out = String::new();
+    for line in PAPER[a..b].lines() {
+        match edits.iter().find(|(from, _)| line.starts_with(from)) {
+            Some((_, to)) => out.push_str(to),
+            None => out.push_str(line),
+        }
+        out.push('\n');
+    }
+    for (from, _) in edits {
+        assert!(PAPER[a..b].lines().any(|l| l.starts_with(from)), "{from}");
+    }
+    out
+}
 
 fn scenario(
     trajectory: &str,
@@ -37,9 +44,10 @@ fn scenario(
     dir: Option<&Path>,
 ) -> (Scenario, Vec<Warning>) {
     let text = format!(
-        "name = \"t\"\nduration = 20.0\n{ROBOT}{extra_motor}\n[trajectory]\n{trajectory}\n\
+        "name = \"t\"\nduration = 20.0\n{}{extra_motor}\n[trajectory]\n{trajectory}\n\
          [controller]\nkind = \"passivity\"\nkp = [20.0, 20.0, 20.0]\nsample_time = {sample_time}\n\
-         [plant]\nmodel = \"nominal\"\nintegrator = \"rk4\"\nstep = 0.001\n{tail}"
+         [plant]\nmodel = \"nominal\"\nintegrator = \"rk4\"\nstep = 0.001\n{tail}",
+        robot_with(&[])
     );
     Scenario::parse_in(&text, "t.toml", dir).unwrap_or_else(|e| panic!("{e}\n{text}"))
 }
@@ -219,36 +227,26 @@ fn torque_and_back_emf_constants_warn_only_beyond_a_few_per_cent() {
     let (_, w) = scenario(CIRCLE, "", 0.01, "", None);
     assert!(w.is_empty(), "{w:?}");
     // k_t in mN m/A typed as N m/A: 1000 times too large; or a speed constant 10 times off.
-    for (from, to) in [
-        ("torque_constant = 0.0292", "torque_constant = 29.2"),
-        ("speed_constant = 328.0", "speed_constant = 32.8"),
-        ("torque_constant = 0.0292", "torque_constant = 0.0307"),
+    for edit in [
+        ("torque_constant = ", "torque_constant = 29.2"),
+        ("speed_constant = ", "speed_constant = 32.8"),
+        ("torque_constant = ", "torque_constant = 0.0307"),
     ] {
-        let text = ROBOT.replace(from, to);
-        assert_ne!(text, ROBOT);
-        let full = format!(
-            "name = \"t\"\nduration = 1.0\n{text}\n[trajectory]\n{CIRCLE}\n[controller]\nkind = \"passivity\"\nkp = [20.0, 20.0, 20.0]\n"
-        );
-        let (_, w) = Scenario::parse(&full, "t.toml").expect("valid");
+        let w = robot_edit_warnings(&[edit], 0.01);
         let m = messages(&w, "robot.motor.torque_constant");
-        assert_eq!(m.len(), 1, "{to}: {w:?}");
+        assert_eq!(m.len(), 1, "{edit:?}: {w:?}");
         assert!(m[0].contains("% apart"), "{}", m[0]);
     }
     // 4.9 % apart does not warn: 0.029114 * 1.049.
-    let text = ROBOT.replace("torque_constant = 0.0292", "torque_constant = 0.03054");
-    let full = format!(
-        "name = \"t\"\nduration = 1.0\n{text}\n[trajectory]\n{CIRCLE}\n[controller]\nkind = \"passivity\"\nkp = [20.0, 20.0, 20.0]\n"
-    );
-    let (_, w) = Scenario::parse(&full, "t.toml").expect("valid");
+    let w = robot_edit_warnings(&[("torque_constant = ", "torque_constant = 0.03054")], 0.01);
     assert!(
         messages(&w, "robot.motor.torque_constant").is_empty(),
         "{w:?}"
     );
 }
 
-fn robot_edit_warnings(from: &str, to: &str, sample_time: f64) -> Vec<Warning> {
-    let text = ROBOT.replace(from, to);
-    assert!(from.is_empty() || text != ROBOT, "{from}");
+fn robot_edit_warnings(edits: &[(&str, &str)], sample_time: f64) -> Vec<Warning> {
+    let text = robot_with(edits);
     let duration = 50.0 * sample_time;
     let full = format!(
         "name = \"t\"\nduration = {duration}\n{text}\n[trajectory]\n{CIRCLE}\n[controller]\nkind = \"passivity\"\nkp = [20.0, 20.0, 20.0]\nsample_time = {sample_time}\n"
@@ -258,20 +256,22 @@ fn robot_edit_warnings(from: &str, to: &str, sample_time: f64) -> Vec<Warning> {
 
 #[test]
 fn lengths_in_millimetres_typed_as_metres_warn() {
-    let w = robot_edit_warnings("wheel_radius = 0.06", "wheel_radius = 60.0", 0.01);
+    let w = robot_edit_warnings(&[("wheel_radius = ", "wheel_radius = 60.0")], 0.01);
     let m = messages(&w, "robot.wheel_radius");
     assert_eq!(m.len(), 1, "{w:?}");
     assert!(m[0].contains("millimetres"), "{}", m[0]);
     let w = robot_edit_warnings(
-        "contact_radius_inner = 0.147\ncontact_radius_outer = 0.236",
-        "contact_radius = 191.5",
+        &[
+            ("contact_radius_inner = ", "contact_radius = 191.5"),
+            ("contact_radius_outer = ", ""),
+        ],
         0.01,
     );
     assert_eq!(messages(&w, "robot.contact_radius").len(), 1, "{w:?}");
     // A large but plausible robot does not warn.
-    let w = robot_edit_warnings("wheel_radius = 0.06", "wheel_radius = 0.4", 0.01);
+    let w = robot_edit_warnings(&[("wheel_radius = ", "wheel_radius = 0.4")], 0.01);
     assert!(messages(&w, "robot.wheel_radius").is_empty(), "{w:?}");
-    let w = robot_edit_warnings("", "", 0.01);
+    let w = robot_edit_warnings(&[], 0.01);
     assert!(w.is_empty(), "{w:?}");
 }
 
@@ -286,7 +286,7 @@ fn sample_time_longer_than_the_slow_time_constant_warns() {
     let tau_x = m.x / d.x;
     assert!(tau_theta < 0.022 && 0.022 < tau_x, "{tau_theta} {tau_x}");
     for (ts, warns) in [(0.01, false), (0.022, true), (0.025, true), (0.021, false)] {
-        let w = robot_edit_warnings("", "", ts);
+        let w = robot_edit_warnings(&[], ts);
         let m = messages(&w, "controller.sample_time");
         let slow: Vec<&String> = m
             .iter()
