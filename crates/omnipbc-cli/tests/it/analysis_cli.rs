@@ -215,3 +215,47 @@ fn issue5_run_notes_a_residual_above_round_off() {
     assert_eq!(m["stability"]["identity_holds"], false);
     assert_eq!(m["passivity"]["inequality_holds"], true);
 }
+
+#[test]
+fn model_reports_the_motion_limits_and_the_profile_arrival_time() {
+    let profile = concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenarios/profile.toml");
+    let j: serde_json::Value =
+        serde_json::from_str(&ok(omnipbc().args(["model", profile, "--json"]))).expect("json");
+    // The closed forms (docs/model.md) from the printed M, D and L_0 at U = 12 V.
+    let f = |v: &serde_json::Value| v.as_f64().expect("number");
+    let (mx, dx, mz, dz, l0) = (
+        f(&j["M"][0]),
+        f(&j["D"][0]),
+        f(&j["M"][2]),
+        f(&j["D"][2]),
+        f(&j["l0_m"]),
+    );
+    let l = &j["motion_limits"];
+    let close = |a: f64, b: f64| (a - b).abs() <= 1e-12 * b;
+    assert!(close(f(&l["speed_any_direction_m_s"]), 18.0 / dx));
+    assert!(close(
+        f(&l["speed_best_direction_m_s"]),
+        3f64.sqrt() * 12.0 / dx
+    ));
+    assert!(close(f(&l["acceleration_any_direction_m_s2"]), 18.0 / mx));
+    assert!(close(f(&l["angular_rate_rad_s"]), 36.0 * l0 / dz));
+    assert!(close(f(&l["angular_acceleration_rad_s2"]), 36.0 * l0 / mz));
+    // The profile's limits are within them: M_x a + D_x v <= 3U/2 and likewise in rotation.
+    assert!(mx * 0.5 + dx * 0.1 <= 18.0 && mz * 1.0 + dz * 0.5 <= 36.0 * l0);
+    // Four 1 m segments (d/v + v/(2a) + v/(2 a_dec)) and two quarter turns (phi/w + w/alpha).
+    let arrival = 4.0 * (10.0 + 0.1 + 0.2) + 2.0 * (std::f64::consts::FRAC_PI_2 / 0.5 + 0.5);
+    assert!((f(&j["reference_arrival_time_s"]) - arrival).abs() < 1e-9);
+    let text = ok(omnipbc().args(["model", profile]));
+    assert!(
+        text.contains("rotation on the spot: rate 0.6471 rad/s"),
+        "{text}"
+    );
+    assert!(
+        text.contains("arrives at its last pose at t = 48.483185 s"),
+        "{text}"
+    );
+    // Without a voltage limit and with an analytic reference, neither is reported.
+    let j: serde_json::Value =
+        serde_json::from_str(&ok(omnipbc().args(["model", PAPER, "--json"]))).expect("json");
+    assert!(j.get("motion_limits").is_none() && j.get("reference_arrival_time_s").is_none());
+}

@@ -298,3 +298,32 @@ fn sample_time_longer_than_the_slow_time_constant_warns() {
         }
     }
 }
+
+#[test]
+fn scale_mode_applies_the_command_scaled_and_clamp_mode_each_wheel_clamped() {
+    // The paper's circle at 12 V, where the command exceeds the limit most of the time: the
+    // voltages that reach the motors are, row by row, the command times
+    // min(1, 12 / max_i |u_i|) (scale) or the command clamped per wheel (clamp).
+    for (file, scale) in [
+        ("scenarios/paper-circle-12v-scale.toml", true),
+        ("scenarios/paper-circle-12v-clamp.toml", false),
+    ] {
+        let (s, _) = Scenario::load(&repo().join(file)).expect("loads");
+        let run = report::run(&s);
+        let mut saturated = 0;
+        for rec in &run.records {
+            let c = rec.command.u;
+            let peak = c.amax();
+            let expected = if scale {
+                c * (12.0 / peak).min(1.0)
+            } else {
+                c.map(|v| v.clamp(-12.0, 12.0))
+            };
+            assert!((rec.u - expected).amax() < 1e-12, "{file} at {}", rec.t);
+            if peak > 12.0 {
+                saturated += 1;
+            }
+        }
+        assert!(saturated > run.records.len() / 2, "{file}: {saturated}");
+    }
+}
