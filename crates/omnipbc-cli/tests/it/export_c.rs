@@ -264,3 +264,62 @@ fn export_c_refuses_other_laws_and_foreign_directories() {
     );
     assert!(!mine.join("omnipbc_controller.c").exists());
 }
+
+/// With `voltage_limit_mode = "scale"` the export's `omnipbc_saturate` scales the vector as
+/// the core's `VoltageLimit::scale` does (the same voltages to double round-off), and leaves
+/// a command within the limit alone.
+#[test]
+fn c_export_in_scale_mode_saturates_as_the_core_does() {
+    let r = record();
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let text = std::fs::read_to_string(scenarios_dir().join("paper-experiment.toml"))
+        .expect("scenario")
+        .replace(
+            "voltage_limit = 24.0",
+            "voltage_limit_mode = \"scale\"\nvoltage_limit = 15.0\n#",
+        );
+    assert!(text.contains("voltage_limit_mode"));
+    // 15 V: below the recorded run's commands some of the time (its own limit is 24 V).
+    let limit = 15.0;
+    let file = tmp.path().join("s.toml");
+    std::fs::write(&file, text).expect("write");
+    let dir = tmp.path().join("double");
+    let out = Command::new(BIN)
+        .arg("export-c")
+        .arg(&file)
+        .args(["--out"])
+        .arg(&dir)
+        .arg("--double")
+        .output()
+        .expect("run omnipbc");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let header = std::fs::read_to_string(dir.join("omnipbc_controller.h")).expect("header");
+    assert!(
+        header.contains("Scales u by OMNIPBC_VOLTAGE_LIMIT"),
+        "{header}"
+    );
+    let rows = compile_and_run(&dir, &input(&r), &[]);
+    let core = omnipbc_core::VoltageLimit::scale(Some(limit));
+    let mut scaled = 0;
+    for row in &rows {
+        let u = nalgebra::Vector3::new(row[0], row[1], row[2]);
+        let want = core.limit(&u);
+        let got = nalgebra::Vector3::new(row[3], row[4], row[5]);
+        assert!(
+            (got - want).amax() <= 4.0 * U64 * u.amax(),
+            "{got} vs {want}"
+        );
+        if u.amax() > limit {
+            scaled += 1;
+        }
+    }
+    assert!(
+        scaled > 0 && scaled < rows.len(),
+        "{scaled} of {} scaled",
+        rows.len()
+    );
+}
