@@ -69,7 +69,9 @@ impl Prepared {
             context: context(),
             message: format!("cannot write TOML: {e}"),
         })?;
-        Scenario::parse(&text, &context())
+        // A `file` trajectory's path is relative to the base scenario's file.
+        let dir = std::path::Path::new(&self.spec.file).parent();
+        Scenario::parse_in(&text, &context(), dir)
             .map(|(s, _)| s)
             .map_err(|source| SweepError::Scenario { source })
     }
