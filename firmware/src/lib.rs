@@ -17,8 +17,8 @@
 use embedded_hal::digital::OutputPin;
 use embedded_hal::pwm::SetDutyCycle;
 use omnipbc_core::{
-    sample, Actuator, EnergyShaping, Matrix3, Measurement, Model, Reference, Sample, Sensor,
-    Trajectory, Vector3,
+    sample, Actuator, EnergyShaping, LimitMode, Matrix3, Measurement, Model, Reference, Sample,
+    Sensor, Trajectory, Vector3, VoltageLimit,
 };
 
 /// Three incremental encoders: the raw counter values, in counts (wrapping). One required
@@ -100,13 +100,15 @@ impl<E: Encoders> Sensor<f32> for EncoderOdometry<E> {
 }
 
 /// Three H-bridges, each a PWM channel (duty = |u| / supply) and a direction pin (high for
-/// u >= 0): the core's [`Actuator`]. The command is first clamped to `+-limit` (the
-/// scenario's `voltage_limit`); `apply` returns the voltage the quantized duty stands for.
+/// u >= 0): the core's [`Actuator`]. The command is first brought within `+-limit` (the
+/// scenario's `voltage_limit`) by the core's [`VoltageLimit`], each wheel clamped (the
+/// default) or the vector scaled ([`HBridges::with_mode`]); `apply` returns the voltage the
+/// quantized duty stands for.
 pub struct HBridges<P, D> {
     pwm: [P; 3],
     dir: [D; 3],
     supply: f32,
-    limit: f32,
+    limit: VoltageLimit<f32>,
     /// HAL errors seen (a real board may want to stop the motors on the first).
     pub faults: u32,
 }
@@ -119,13 +121,19 @@ impl<P: SetDutyCycle, D: OutputPin> HBridges<P, D> {
             pwm,
             dir,
             supply,
-            limit: limit.min(supply),
+            limit: VoltageLimit::clamp(Some(limit.min(supply))),
             faults: 0,
         }
     }
-    /// The limit the command is clamped to (V).
+    /// The same bridges with the limit applied in `mode` (the scenario's
+    /// `voltage_limit_mode`).
+    pub fn with_mode(mut self, mode: LimitMode) -> Self {
+        self.limit.mode = mode;
+        self
+    }
+    /// The limit the command is brought within (V).
     pub fn limit(&self) -> f32 {
-        self.limit
+        self.limit.limit.unwrap_or(self.supply)
     }
     /// Bridge `i`'s PWM channel and direction pin.
     pub fn channel(&self, i: usize) -> (&P, &D) {
@@ -136,8 +144,9 @@ impl<P: SetDutyCycle, D: OutputPin> HBridges<P, D> {
 impl<P: SetDutyCycle, D: OutputPin> Actuator<f32> for HBridges<P, D> {
     fn apply(&mut self, u: &Vector3<f32>) -> Vector3<f32> {
         let mut applied = Vector3::zeros();
+        let limited = self.limit.limit(u); // saturate: the core's, as the simulator's
         for i in 0..3 {
-            let v = u[i].clamp(-self.limit, self.limit); // saturate
+            let v = limited[i];
             let max = self.pwm[i].max_duty_cycle();
             // Rounded to the nearest duty step; |v| <= supply keeps it within 0..=max.
             let duty = ((v.abs() / self.supply) * f32::from(max) + 0.5) as u16;
