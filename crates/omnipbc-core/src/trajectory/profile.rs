@@ -89,6 +89,9 @@ impl core::fmt::Display for ProfileError {
     }
 }
 
+#[cfg(feature = "std")]
+impl std::error::Error for ProfileError {}
+
 /// At most three pieces per segment: the knots a profile of `waypoints` points needs.
 pub const fn knots_needed(waypoints: usize) -> usize {
     if waypoints < 2 {
