@@ -19,8 +19,8 @@
 //! peak `sqrt(2 A A_dec / (A + A_dec))`, duration `sqrt(2 (A + A_dec) / (A A_dec))`
 //! (`2 sqrt(d / a)` when `A = A_dec = a / d`); trapezoidal otherwise, duration
 //! `1/V + V/(2 A) + V/(2 A_dec)` (`d/v + v/a` when symmetric). Every switch of the
-//! acceleration is a knot of the [`Piecewise`] result, hence a breakpoint an integrator stops
-//! at. The arrival time is the last knot ([`Piecewise::end`]).
+//! acceleration is a knot of the [`Piecewise`](super::Piecewise) result, hence a breakpoint an integrator stops
+//! at. The arrival time is the last knot ([`Piecewise::end`](super::Piecewise::end)).
 
 use super::piecewise::{Piece, TableError};
 use crate::Real;
