@@ -56,6 +56,10 @@ pub struct RunSummary {
     /// that estimate from the true pose; absent when the controller reads the true pose.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub estimate: Option<EstimateDoc>,
+    /// s: when a `profile` reference arrives at its last pose (the end of its last phase);
+    /// absent for the other trajectory kinds.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub reference_arrival_time_s: Option<f64>,
     /// Control effort and voltage ripple over the whole run (read by `compare`; not written
     /// to `metrics.json`).
     #[serde(skip)]
@@ -205,6 +209,7 @@ impl Run {
                     empty,
                 )),
             },
+            reference_arrival_time_s: self.scenario.reference.arrival_time(),
             whole_voltage: VoltageMetrics::over(&self.records, &hp, 0.0, end),
         }
     }

@@ -7,3 +7,4 @@ mod energy;
 mod laws;
 mod model;
 mod params;
+mod tables;

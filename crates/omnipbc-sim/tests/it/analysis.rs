@@ -1,6 +1,7 @@
 //! Poles, the design sheet and the damping analysis (Remark 1) against closed forms and a
 //! simulated step response.
 
+use nalgebra::Vector3;
 use omnipbc_core::{BackEmf, Model, RobotParams};
 use omnipbc_sim::analysis::*;
 use omnipbc_sim::report;
@@ -185,4 +186,46 @@ fn damping_against_remark_1_and_the_crossing_cubic() {
     // Against r at the paper's n: zeta falls with r, so it crosses 1 at a larger r.
     let r_star = damping_crossing(&p, &[kp; 3], 0, 1.0, false, 0.01, 5.0).expect("crosses in r");
     assert!(r_star > r);
+}
+
+#[test]
+fn motion_limits_are_the_extremes_over_directions_of_b_inverse() {
+    // Independently: for each body direction psi, the voltages B^-1 (D v e_psi) of a
+    // unit speed (and B^-1 M a e_psi of a unit acceleration from rest) from the core's
+    // B^-1; the speed at the limit is U / max_i |u_i|. Its minimum over psi is the "any
+    // direction" closed form, its maximum the "best direction" one.
+    let model = Model::new(RobotParams::<f64>::paper()).expect("paper");
+    let u_max = 12.0;
+    let lim = motion_limits(&model, u_max);
+    let b_inv = model.input_inverse(0.0);
+    let (m, d) = (model.mass_diag(), model.damping_diag());
+    let (mut v_lo, mut v_hi, mut a_lo, mut a_hi) = (f64::MAX, 0.0f64, f64::MAX, 0.0f64);
+    let n = 36_000;
+    for k in 0..n {
+        let psi = 2.0 * std::f64::consts::PI * k as f64 / n as f64;
+        let e = Vector3::new(psi.cos(), psi.sin(), 0.0);
+        let v = u_max / (b_inv * e.component_mul(&d)).amax();
+        let a = u_max / (b_inv * e.component_mul(&m)).amax();
+        (v_lo, v_hi) = (v_lo.min(v), v_hi.max(v));
+        (a_lo, a_hi) = (a_lo.min(a), a_hi.max(a));
+    }
+    // The grid has 0 and 30 degrees on it: the extremes are met to rounding.
+    assert!(close(v_lo, lim.speed_any_direction, 1e-12), "{v_lo}");
+    assert!(close(v_hi, lim.speed_best_direction, 1e-12), "{v_hi}");
+    assert!(close(a_lo, lim.acceleration_any_direction, 1e-12), "{a_lo}");
+    assert!(
+        close(a_hi, lim.acceleration_best_direction, 1e-12),
+        "{a_hi}"
+    );
+    let z = Vector3::new(0.0, 0.0, 1.0);
+    let w = u_max / (b_inv * z.component_mul(&d)).amax();
+    let al = u_max / (b_inv * z.component_mul(&m)).amax();
+    assert!(close(w, lim.angular_rate, 1e-12), "{w}");
+    assert!(close(al, lim.angular_acceleration, 1e-12), "{al}");
+    // And eq. (5) itself: with u = U on every wheel, the plant is at rest in acceleration
+    // exactly at the rotation rate of the closed form.
+    let u = Vector3::repeat(u_max);
+    let q_dot = Vector3::new(0.0, 0.0, lim.angular_rate);
+    let acc = model.acceleration(&Vector3::zeros(), &q_dot, &u);
+    assert!(acc.norm() < 1e-9, "{acc}");
 }

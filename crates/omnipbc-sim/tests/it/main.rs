@@ -18,5 +18,6 @@ mod scenario_controllers;
 mod stability;
 mod state_columns;
 mod sweep;
+mod tabulated;
 mod text;
 mod wheels;

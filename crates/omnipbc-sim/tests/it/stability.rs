@@ -54,7 +54,7 @@ fn heavier_plant_gives_the_expected_residual() {
     let out = sim::Simulator {
         plant: &NominalPlant { model: plant },
         sensor: &mut IdealSensor,
-        actuator: &mut VoltageLimit { limit: None },
+        actuator: &mut VoltageLimit::clamp(None),
         config: report::sim_config(&s),
     }
     .run(&mut ctrl, &s.reference, &q0, &Vector3::zeros());
@@ -161,7 +161,7 @@ fn issue18_negative_damping_plant_is_not_passive() {
     let out = sim::Simulator {
         plant: &Source(NominalPlant { model }),
         sensor: &mut IdealSensor,
-        actuator: &mut VoltageLimit { limit: None },
+        actuator: &mut VoltageLimit::clamp(None),
         config: cfg,
     }
     .run(
