@@ -89,6 +89,23 @@ impl AxisLoop {
     pub fn sampled_spectral_radius(&self, ts: f64) -> f64 {
         sampled_spectral_radius(self.plant_m, self.plant_d, self.held_kp, self.held_kd, ts)
     }
+
+    /// The same with the command arriving `whole * ts + fraction` s after it was computed
+    /// ([`delayed_map`]); with no delay, [`AxisLoop::sampled_spectral_radius`].
+    pub fn delayed_spectral_radius(&self, ts: f64, whole: usize, fraction: f64) -> f64 {
+        if whole == 0 && fraction == 0.0 {
+            return self.sampled_spectral_radius(ts);
+        }
+        delayed_spectral_radius(
+            self.plant_m,
+            self.plant_d,
+            self.held_kp,
+            self.held_kd,
+            ts,
+            whole,
+            fraction,
+        )
+    }
 }
 
 impl LinearEquivalent {
@@ -114,6 +131,17 @@ impl LinearEquivalent {
     /// The sampled loop's spectral radius per axis under a zero-order hold of `ts` s.
     pub fn sampled_spectral_radius(&self, ts: f64) -> [f64; 3] {
         self.axes.map(|a| a.sampled_spectral_radius(ts))
+    }
+
+    /// The sampled loop's spectral radius per axis with the actuation delay of `timing`
+    /// ([`AxisLoop::delayed_spectral_radius`]); `None` for a continuous controller.
+    pub fn timed_spectral_radius(&self, timing: &crate::sim::Timing) -> Option<[f64; 3]> {
+        let ts = timing.period()?;
+        let (whole, fraction) = timing.delay_split();
+        Some(
+            self.axes
+                .map(|a| a.delayed_spectral_radius(ts, whole, fraction)),
+        )
     }
 }
 
@@ -154,6 +182,94 @@ pub fn sampled_map(m: f64, d: f64, kp: f64, kd: f64, ts: f64) -> nalgebra::Matri
     let g = (ts - one_minus_e / a) / d;
     let h = one_minus_e / d;
     nalgebra::Matrix2::new(1.0 - kp * g, one_minus_e / a - kd * g, -kp * h, e - kd * h)
+}
+
+/// One axis `m e'' + d e' = tau` over `s` seconds with `tau` constant: `[e, e']` goes to
+/// `Phi(s) [e, e'] + Gamma(s) tau`, `Phi = [[1, (1 - E)/a], [0, E]]`,
+/// `Gamma = [(s - (1 - E)/a) / d, (1 - E) / d]`, `a = d / m`, `E = exp(-a s)`.
+fn hold_over(m: f64, d: f64, s: f64) -> (nalgebra::Matrix2<f64>, nalgebra::Vector2<f64>) {
+    let a = d / m;
+    let e = (-a * s).exp();
+    let one_minus_e = -(-a * s).exp_m1();
+    (
+        nalgebra::Matrix2::new(1.0, one_minus_e / a, 0.0, e),
+        nalgebra::Vector2::new((s - one_minus_e / a) / d, one_minus_e / d),
+    )
+}
+
+/// The exact one-sample map of [`sampled_map`]'s loop when the command computed at `t_k`
+/// reaches the motors `whole * ts + fraction` later (`0 <= fraction < ts`;
+/// [`crate::sim::Timing::delay_split`]). The state is `[e_k, e'_k, tau_{k-1}, ..., tau_{k-L}]`
+/// with the `L = whole + (fraction > 0)` commands computed but not yet all applied,
+/// `tau_j = -kp e_j - kd e'_j`. Over `[t_k, t_k + fraction)` the motors hold
+/// `tau_{k-whole-1}`, over the rest of the sample `tau_{k-whole}`, so
+/// `[e, e']_{k+1} = Phi(ts) [e, e']_k + Phi(ts - fraction) Gamma(fraction) tau_{k-whole-1}
+/// + Gamma(ts - fraction) tau_{k-whole}` ([`hold_over`]'s `Phi`, `Gamma`). With no delay it is
+/// [`sampled_map`]; with one whole sample its eigenvalues are the roots of
+/// `det(z (z I - Phi) + Gamma K) = 0`, `K = [kp, kd]`.
+#[allow(clippy::too_many_arguments)]
+pub fn delayed_map(
+    m: f64,
+    d: f64,
+    kp: f64,
+    kd: f64,
+    ts: f64,
+    whole: usize,
+    fraction: f64,
+) -> nalgebra::DMatrix<f64> {
+    let lags = whole + usize::from(fraction > 0.0);
+    let n = 2 + lags;
+    let mut a = nalgebra::DMatrix::zeros(n, n);
+    let (phi, _) = hold_over(m, d, ts);
+    a.view_mut((0, 0), (2, 2)).copy_from(&phi);
+    // `tau_{k-lag}` enters the error rows through `v`: the current command is `-K z_k`, an
+    // older one is a state.
+    let mut add = |lag: usize, v: nalgebra::Vector2<f64>| {
+        if lag == 0 {
+            for r in 0..2 {
+                a[(r, 0)] -= v[r] * kp;
+                a[(r, 1)] -= v[r] * kd;
+            }
+        } else {
+            for r in 0..2 {
+                a[(r, 1 + lag)] += v[r];
+            }
+        }
+    };
+    if fraction > 0.0 {
+        let (phi_rest, gamma_rest) = hold_over(m, d, ts - fraction);
+        let (_, gamma_first) = hold_over(m, d, fraction);
+        add(whole + 1, phi_rest * gamma_first);
+        add(whole, gamma_rest);
+    } else {
+        add(whole, hold_over(m, d, ts).1);
+    }
+    if lags > 0 {
+        // The queue shifts: tau_k enters, tau_{k-L} leaves.
+        a[(2, 0)] = -kp;
+        a[(2, 1)] = -kd;
+        for i in 1..lags {
+            a[(2 + i, 1 + i)] = 1.0;
+        }
+    }
+    a
+}
+
+/// The spectral radius of [`delayed_map`] (the largest eigenvalue modulus).
+pub fn delayed_spectral_radius(
+    m: f64,
+    d: f64,
+    kp: f64,
+    kd: f64,
+    ts: f64,
+    whole: usize,
+    fraction: f64,
+) -> f64 {
+    delayed_map(m, d, kp, kd, ts, whole, fraction)
+        .complex_eigenvalues()
+        .iter()
+        .map(|z| z.norm())
+        .fold(0.0, f64::max)
 }
 
 /// The fraction of the settling-time definition (2 %).

@@ -243,6 +243,95 @@ pub fn discrete_lyapunov(phi: &Matrix2<f64>, q: &Matrix2<f64>) -> Option<Matrix2
     (p[(0, 0)] > 0.0 && p.determinant() > 0.0 && p.iter().all(|v| v.is_finite())).then_some(p)
 }
 
+/// `P` with `A^T P A - P = -I` for a map of any size (the delayed loop's
+/// [`crate::analysis::delayed_map`]), by the doubling iteration `P <- P + A^T P A`,
+/// `A <- A^2`, which sums `sum_j (A^T)^j A^j`. `None` when it does not converge (the map is
+/// not Schur stable).
+pub fn discrete_lyapunov_any(a: &nalgebra::DMatrix<f64>) -> Option<nalgebra::DMatrix<f64>> {
+    let n = a.nrows();
+    let mut p = nalgebra::DMatrix::<f64>::identity(n, n);
+    let mut ak = a.clone();
+    for _ in 0..64 {
+        let step = ak.transpose() * &p * &ak;
+        p += &step;
+        if !p.iter().all(|v| v.is_finite()) {
+            return None;
+        }
+        if step.amax() <= 1e-15 * p.amax() {
+            let p = 0.5 * (&p + p.transpose());
+            return p.clone().cholesky().map(|_| p);
+        }
+        ak = &ak * &ak;
+    }
+    None
+}
+
+/// The certificate with an actuation delay: per axis the state `[e_k, e'_k, tau_{k-1}, ...,
+/// tau_{k-L}]` of [`crate::analysis::delayed_map`], the held commands rebuilt from the
+/// errors of the earlier rows (`tau_j = -kp e_j - kd e'_j`, 0 before the first row), and
+/// `P` of [`discrete_lyapunov_any`]; `p` reports each axis' `[e, e']` block of `P`.
+fn delayed_certificate<R: Trajectory<f64>>(
+    eq: &LinearEquivalent,
+    ts: f64,
+    whole: usize,
+    fraction: f64,
+    reference: &R,
+    records: &[Record],
+) -> DiscreteCertificate {
+    let ps: Option<Vec<nalgebra::DMatrix<f64>>> = eq
+        .axes
+        .iter()
+        .map(|a| {
+            discrete_lyapunov_any(&crate::analysis::delayed_map(
+                a.plant_m, a.plant_d, a.held_kp, a.held_kd, ts, whole, fraction,
+            ))
+        })
+        .collect();
+    let Some(ps) = ps else {
+        return DiscreteCertificate {
+            p: None,
+            initial: f64::NAN,
+            max: f64::NAN,
+            along_run: None,
+            holds: false,
+        };
+    };
+    let errors: Vec<(Vector3<f64>, Vector3<f64>)> = records
+        .iter()
+        .map(|r| (r.q - r.reference.q, r.q_dot - r.reference.q_dot))
+        .collect();
+    let vd: Vec<f64> = (0..records.len())
+        .map(|k| {
+            (0..3)
+                .map(|i| {
+                    let p = &ps[i];
+                    let n = p.nrows();
+                    let a = &eq.axes[i];
+                    let z = nalgebra::DVector::from_fn(n, |j, _| match j {
+                        0 => errors[k].0[i],
+                        1 => errors[k].1[i],
+                        lag => k.checked_sub(lag - 1).map_or(0.0, |r| {
+                            -a.held_kp * errors[r].0[i] - a.held_kd * errors[r].1[i]
+                        }),
+                    });
+                    z.dot(&(p * &z))
+                })
+                .sum()
+        })
+        .collect();
+    let t: Vec<f64> = records.iter().map(|r| r.t).collect();
+    let along = monotonicity(&t, &vd, reference);
+    DiscreteCertificate {
+        p: Some(core::array::from_fn(|i| {
+            [ps[i][(0, 0)], ps[i][(0, 1)], ps[i][(1, 1)]]
+        })),
+        initial: vd.first().copied().unwrap_or(f64::NAN),
+        max: vd.iter().copied().fold(f64::NAN, f64::max),
+        along_run: along,
+        holds: along.is_some_and(|m| m.non_increasing),
+    }
+}
+
 /// The sampled-data certificate along a run.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct DiscreteCertificate {
@@ -313,8 +402,9 @@ pub fn certificate_value(ps: &[Matrix2<f64>], r: &Record) -> f64 {
 /// The sampled-data report (`metrics.json` key `sampled_data`).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct SampledDataCheck {
-    /// Eq. (12)'s identity at the integrator's sub-steps; absent on the wheels plant and with
-    /// Dormand-Prince (whose steps are not reproduced).
+    /// Eq. (12)'s identity at the integrator's sub-steps; absent on the wheels plant, with
+    /// Dormand-Prince (whose steps are not reproduced) and with an actuation delay that
+    /// has a fraction of a sample.
     pub substeps: Option<SubstepCheck>,
     /// The discrete-time certificate; absent for a kind without a linear equivalent.
     pub certificate: Option<DiscreteCertificate>,
@@ -333,8 +423,13 @@ pub fn for_run(run: &crate::report::Run) -> (Option<MonotonicityCheck>, Option<S
     let Some(ts) = s.controller.timing.period() else {
         return (along, None);
     };
+    let (whole, fraction) = s.controller.timing.delay_split();
+    let delayed = whole > 0 || fraction > 0.0;
     let plant = Some(s.plant_model);
     let substeps = match (s.plant.model, s.plant.integrator, plant) {
+        // The sub-steps are rebuilt with the row's voltage held over the whole interval,
+        // which a delay with a fraction of a sample changes inside it.
+        _ if fraction > 0.0 => None,
         (
             crate::scenario::PlantModel::Nominal,
             crate::scenario::Integrator::Rk4 { step },
@@ -352,7 +447,13 @@ pub fn for_run(run: &crate::report::Run) -> (Option<MonotonicityCheck>, Option<S
     };
     let certificate = crate::checks::linear_equivalent(s, &run.model)
         .ok()
-        .map(|eq| discrete_certificate(&eq, ts, &s.reference, &run.records));
+        .map(|eq| {
+            if delayed {
+                delayed_certificate(&eq, ts, whole, fraction, &s.reference, &run.records)
+            } else {
+                discrete_certificate(&eq, ts, &s.reference, &run.records)
+            }
+        });
     (
         along,
         Some(SampledDataCheck {

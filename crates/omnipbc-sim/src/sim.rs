@@ -10,9 +10,14 @@
 //!     r_k  = reference.sample(t_k)        (right-continuous at breakpoints)
 //!     c_k  = controller.update(y_k, r_k)  (command and its parts)
 //!     u_k  = actuator.apply(c_k.u)        (voltage limit, per wheel)
-//!     record(t_k, x, r_k, c_k, u_k)       (row k: the state at t_k and the voltage held next)
+//!     a_k  = u_k, or with a delay d = m T_s + f (0 <= f < T_s) the voltage that arrives:
+//!            u_{k-m-1} on [t_k, t_k + f) and u_{k-m} on [t_k + f, t_k+1)
+//!            (u_j = 0 V for j < 0: nothing has arrived yet)
+//!     record(t_k, x, r_k, c_k, a_k)       (row k: the state at t_k and the voltage applied
+//!                                          just after t_k)
 //!     if k == N: stop                     (N = duration / T_s)
-//!     x = integrate x' = f(t, x, mode, u_k) over [t_k, t_k+1]   (u_k held: zero-order hold)
+//!     x = integrate x' = f(t, x, mode, a_k) over [t_k, t_k+1]   (a_k held: zero-order hold;
+//!           with a fraction f, two segments with a stop at t_k + f exactly)
 //!           in sub-steps of h (RK4) or adaptive steps (Dormand-Prince), stopping exactly
 //!           at every mode change (event) found inside a step; the mode is tracked across
 //!           steps (Plant::next_mode), and a change at a step's start (the new u_k breaks a
@@ -99,10 +104,13 @@ pub enum Integrator {
 /// continuous), so that nothing downstream tests a 0.0 sentinel.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Timing {
-    /// Every `period` s, output held (zero-order hold).
+    /// Every `period` s, output held (zero-order hold); the voltage computed at `t_k`
+    /// reaches the motors at `t_k + delay` (the scenario's `controller.actuation_delay`).
     Sampled {
         /// s, > 0.
         period: f64,
+        /// Measurement-to-actuation delay, s, `0 <= delay <= MAX_DELAY_SAMPLES * period`.
+        delay: f64,
     },
     /// Inside the integrator; rows every `output_interval` s.
     Continuous {
@@ -115,7 +123,7 @@ impl Timing {
     /// The time between output rows (and between the updates of a stateful law), s.
     pub fn row_interval(&self) -> f64 {
         match *self {
-            Timing::Sampled { period } => period,
+            Timing::Sampled { period, .. } => period,
             Timing::Continuous { output_interval } => output_interval,
         }
     }
@@ -123,7 +131,7 @@ impl Timing {
     /// The sample period, if the controller is sampled.
     pub fn period(&self) -> Option<f64> {
         match *self {
-            Timing::Sampled { period } => Some(period),
+            Timing::Sampled { period, .. } => Some(period),
             Timing::Continuous { .. } => None,
         }
     }
@@ -136,6 +144,94 @@ impl Timing {
     /// The scenario's `sample_time` (s; 0 for a continuous controller), as outputs report it.
     pub fn sample_time(&self) -> f64 {
         self.period().unwrap_or(0.0)
+    }
+
+    /// A sampled controller with no delay.
+    pub fn sampled(period: f64) -> Timing {
+        Timing::Sampled { period, delay: 0.0 }
+    }
+
+    /// The measurement-to-actuation delay, s (0 for a continuous controller).
+    pub fn delay(&self) -> f64 {
+        match *self {
+            Timing::Sampled { delay, .. } => delay,
+            Timing::Continuous { .. } => 0.0,
+        }
+    }
+
+    /// The delay split into whole samples and a fraction: `delay = whole * period + fraction`
+    /// with `0 <= fraction < period` (a fraction within 1e-9 of a sample counts as a whole
+    /// sample, so that `0.02` at `0.01` is two samples and not one and 0.99999...).
+    /// `(0, 0.0)` for a continuous controller.
+    pub fn delay_split(&self) -> (usize, f64) {
+        match *self {
+            Timing::Sampled { period, delay } => {
+                let ratio = delay / period;
+                let near = ratio.round();
+                if (ratio - near).abs() <= 1e-9 * near.max(1.0) {
+                    (near as usize, 0.0)
+                } else {
+                    let whole = ratio.floor();
+                    (whole as usize, delay - whole * period)
+                }
+            }
+            Timing::Continuous { .. } => (0, 0.0),
+        }
+    }
+}
+
+/// The longest measurement-to-actuation delay, in sample times: the stability check of the
+/// sampled loop ([`crate::analysis::delayed_map`]) gives the delayed loop one state per
+/// sample of delay, and a delay of more than a second on a 10 ms loop is no longer a link.
+pub const MAX_DELAY_SAMPLES: f64 = 100.0;
+
+/// The voltages computed but not yet all applied: the queue between the controller and the
+/// motors of a delayed sampled loop (`whole` samples and a `fraction` of one, from
+/// [`Timing::delay_split`]). Before the first computed voltage arrives, the motors get 0 V.
+struct DelayLine {
+    whole: usize,
+    fraction: f64,
+    /// `u_{k-len+1} ..= u_k`, the last `whole + 2` voltages computed.
+    queue: std::collections::VecDeque<Vector3<f64>>,
+}
+
+impl DelayLine {
+    fn new(timing: &Timing) -> DelayLine {
+        let (whole, fraction) = timing.delay_split();
+        DelayLine {
+            whole,
+            fraction,
+            queue: std::collections::VecDeque::with_capacity(whole + 2),
+        }
+    }
+
+    /// `u_{k-back}` with `u_k` the voltage pushed last (0 V before the first one).
+    fn back(&self, back: usize) -> Vector3<f64> {
+        let n = self.queue.len();
+        if back < n {
+            self.queue[n - 1 - back]
+        } else {
+            Vector3::zeros()
+        }
+    }
+
+    /// Takes `u_k`, computed at `t_k`, and returns the voltages applied over
+    /// `[t_k, t_k+1]`: `(first, Some((fraction, second)))` when the delay has a fraction of a
+    /// sample (`first = u_{k-whole-1}` on `[t_k, t_k + fraction)`, `second = u_{k-whole}`
+    /// after), else `(u_{k-whole}, None)` for the whole interval.
+    fn push(&mut self, u: Vector3<f64>) -> (Vector3<f64>, Option<(f64, Vector3<f64>)>) {
+        self.queue.push_back(u);
+        while self.queue.len() > self.whole + 2 {
+            self.queue.pop_front();
+        }
+        if self.fraction > 0.0 {
+            (
+                self.back(self.whole + 1),
+                Some((self.fraction, self.back(self.whole))),
+            )
+        } else {
+            (self.back(self.whole), None)
+        }
     }
 }
 
@@ -193,7 +289,8 @@ pub struct Record {
     pub measurement: Measurement<f64>,
     /// What the controller asked for, with its parts.
     pub command: ControlOutput<f64>,
-    /// What reached the motors.
+    /// What reached the motors just after `t`: the command through the actuator, or with an
+    /// actuation delay the earlier command that has arrived by then (0 V before the first).
     pub u: Vector3<f64>,
     /// The controller's own state after this sample's update ([`Controller::state`]), if
     /// it has one.
@@ -458,6 +555,7 @@ where
         let mut x = plant.initial_state(q0, q_dot0);
         let mut mode = plant.mode(&x);
         let continuous = matches!(cfg.timing, Timing::Continuous { .. });
+        let mut line = DelayLine::new(&cfg.timing);
         for k in 0..=n {
             let t = k as f64 * dt;
             let r = reference.sample(t);
@@ -476,6 +574,9 @@ where
                 controller,
                 actuator,
             );
+            // What reaches the motors over this interval: `u` itself, or with a delay an
+            // earlier voltage, and from `t + fraction` on the next one in the queue.
+            let (u, then) = if continuous { (u, None) } else { line.push(u) };
             // The mode the held voltage leads to (recorded as an event when advancing).
             let mode_now = plant.next_mode(t, &x, &u, mode);
             let q = plant.pose(&x);
@@ -538,6 +639,17 @@ where
                     }
                 }
                 res
+            } else if let Some((fraction, second)) = then {
+                // The delayed voltage changes inside the interval: the integrator stops at
+                // the arrival exactly, as it does at the sample instants.
+                let tb = t + fraction;
+                let mut first = |_t: f64, _x: &P::State| u;
+                integ
+                    .advance(&mut first, t, &x, tb, &mut mode, &mut events)
+                    .and_then(|xb| {
+                        let mut after = |_t: f64, _x: &P::State| second;
+                        integ.advance(&mut after, tb, &xb, t_next, &mut mode, &mut events)
+                    })
             } else {
                 let mut u_of = |_t: f64, _x: &P::State| u;
                 integ.advance(&mut u_of, t, &x, t_next, &mut mode, &mut events)

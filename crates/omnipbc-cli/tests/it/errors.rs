@@ -462,6 +462,36 @@ fn text_cases() -> Vec<Case> {
             "found 1.7e308",
             "a gain of at most 1e12",
         ),
+        case(
+            "delay-negative",
+            e(
+                "sample_time = ",
+                "sample_time = 0.01\nactuation_delay = -0.01",
+            ),
+            "controller.actuation_delay",
+            "found -0.01",
+            "a finite number >= 0 (s)",
+        ),
+        case(
+            "delay-continuous",
+            e(
+                "sample_time = ",
+                "sample_time = 0.0\nactuation_delay = 0.005",
+            ),
+            "controller.actuation_delay",
+            "0.005 s with a continuous controller",
+            "the delay counts from the sample instant",
+        ),
+        case(
+            "delay-beyond-bound",
+            e(
+                "sample_time = ",
+                "sample_time = 0.01\nactuation_delay = 1.5",
+            ),
+            "controller.actuation_delay",
+            "1.5 s (150 samples of 0.01 s)",
+            "at most 100 samples (1 s)",
+        ),
         // Found: a kind with control characters was echoed raw, forging a line.
         case(
             "control-characters",

@@ -115,13 +115,32 @@ pub fn check(s: &Scenario) -> Result<Vec<Warning>, Issue> {
             });
         }
     }
-    if let (Some(ts), Ok(eq)) = (s.controller.timing.period(), equivalent) {
+    let timing = s.controller.timing;
+    if let (Some(ts), Some(radii)) = (
+        timing.period(),
+        equivalent
+            .as_ref()
+            .ok()
+            .and_then(|eq| eq.timed_spectral_radius(&timing)),
+    ) {
         let kp = s.controller.law.spec().kp();
-        for (i, rho) in eq.sampled_spectral_radius(ts).into_iter().enumerate() {
+        let delay = timing.delay();
+        for (i, rho) in radii.into_iter().enumerate() {
             if rho.is_nan() || rho >= 1.0 {
-                warnings.push(Warning {
-                    key: "controller.sample_time".into(),
-                    message: format!(
+                let message = if delay > 0.0 {
+                    format!(
+                        "found {} s with kp[{i}] = {} and actuation_delay = {} s, for which the \
+                         sampled loop of the {} axis (zero-order hold, the delayed commands as \
+                         states, constant heading) has spectral radius {}; expected < 1: the \
+                         run will diverge (lower the delay, sample_time or kp)",
+                        num(ts),
+                        num(kp[i]),
+                        num(delay),
+                        AXES[i],
+                        fixed(rho, 4)
+                    )
+                } else {
+                    format!(
                         "found {} s with kp[{i}] = {}, for which the sampled loop of the {} axis \
                          (zero-order hold, constant heading) has spectral radius {}; expected \
                          < 1: the run will diverge (lower sample_time or kp)",
@@ -129,7 +148,11 @@ pub fn check(s: &Scenario) -> Result<Vec<Warning>, Issue> {
                         num(kp[i]),
                         AXES[i],
                         fixed(rho, 4)
-                    ),
+                    )
+                };
+                warnings.push(Warning {
+                    key: "controller.sample_time".into(),
+                    message,
                 });
             }
         }

@@ -178,23 +178,75 @@ pub(super) fn controllers(
 ) -> Result<(ControllerSpec, BTreeMap<&'static str, ControllerSpec>), ScenarioError> {
     let c = &raw.controller;
     let kind = kinds::parse_kind(ctx, "controller.kind", &c.kind)?;
-    let controller =
+    let mut controller =
         kinds::validate_controller(ctx, "controller", kind, &c.gains(), c.sample_time)?;
+    controller.timing = actuation_delay(ctx, controller.timing, c.actuation_delay)?;
     let timing = controller.timing;
     let sample_time = timing.sample_time();
     let mut compare = BTreeMap::new();
     for (name, g) in &raw.compare {
         let k = kinds::parse_kind(ctx, &format!("compare.{name}"), name)?;
-        compare.insert(
-            k.name,
-            kinds::validate_controller(ctx, &format!("compare.{name}"), k, g, Some(sample_time))?,
-        );
+        let mut spec =
+            kinds::validate_controller(ctx, &format!("compare.{name}"), k, g, Some(sample_time))?;
+        // The delay is the robot's link, the same whichever law runs.
+        spec.timing = timing;
+        compare.insert(k.name, spec);
     }
     warnings.extend(controller.law.spec().warnings("controller", robot));
     for (name, spec) in &compare {
         warnings.extend(spec.law.spec().warnings(&format!("compare.{name}"), robot));
     }
     Ok((controller, compare))
+}
+
+/// `controller.actuation_delay` (s, default 0) onto the controller's timing: finite,
+/// `>= 0`, at most [`crate::sim::MAX_DELAY_SAMPLES`] sample times, and only for a sampled
+/// controller (a continuous one has no instant the delay counts from).
+fn actuation_delay(
+    ctx: &Ctx<'_>,
+    timing: Timing,
+    delay: Option<f64>,
+) -> Result<Timing, ScenarioError> {
+    const KEY: &str = "controller.actuation_delay";
+    let Some(delay) = delay else {
+        return Ok(timing);
+    };
+    if !(delay.is_finite() && delay >= 0.0) {
+        return Err(ctx.invalid(KEY, num(delay), "a finite number >= 0 (s)"));
+    }
+    match timing {
+        Timing::Continuous { .. } if delay > 0.0 => Err(ctx.invalid(
+            KEY,
+            format!(
+                "{} s with a continuous controller (sample_time = 0)",
+                num(delay)
+            ),
+            "no delay, or a sample_time > 0: the delay counts from the sample instant at which \
+             the measurement is taken",
+        )),
+        Timing::Continuous { .. } => Ok(timing),
+        Timing::Sampled { period, .. } => {
+            let max = crate::sim::MAX_DELAY_SAMPLES;
+            if delay > max * period * (1.0 + 1e-12) {
+                return Err(ctx.invalid(
+                    KEY,
+                    format!(
+                        "{} s ({} samples of {} s)",
+                        num(delay),
+                        num(delay / period),
+                        num(period)
+                    ),
+                    format!(
+                        "at most {} samples ({} s): the sampled-loop check gives the delayed loop \
+                         one state per sample of delay",
+                        num(max),
+                        num(max * period)
+                    ),
+                ));
+            }
+            Ok(Timing::Sampled { period, delay })
+        }
+    }
 }
 
 /// `[sensor]`: measurement noise (a sampled controller only).

@@ -70,7 +70,7 @@ fn open_loop(
     };
     let cfg = SimConfig {
         duration,
-        timing: Timing::Sampled { period },
+        timing: Timing::sampled(period),
         integrator: Integrator::Rk4 { step },
         max_distance: 1e4,
         max_speed: 1e3,
@@ -587,7 +587,7 @@ fn chattering_guard_stops_a_zeno_plant_and_says_the_step_does_not_help() {
     for step in [1e-3, 1e-5] {
         let cfg = SimConfig {
             duration: 0.05,
-            timing: Timing::Sampled { period: 0.01 },
+            timing: Timing::sampled(0.01),
             integrator: Integrator::Rk4 { step },
             max_distance: 1e4,
             max_speed: 1e3,

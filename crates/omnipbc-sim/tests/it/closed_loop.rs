@@ -196,7 +196,7 @@ fn dopri5_meets_its_tolerance() {
 /// A plant x' = u (per axis) and a controller that outputs the sample index: the loop must
 /// measure at t_k, hold u_k on [t_k, t_k+1) and record row k with the state at t_k, so that
 /// x(t_k) = T_s (0 + 1 + ... + (k-1)) = T_s k (k - 1) / 2 exactly as RK4 integrates constants.
-struct Integrator3;
+pub(crate) struct Integrator3;
 impl Plant for Integrator3 {
     type State = SVector<f64, 3>;
     type Mode = ();
@@ -218,8 +218,8 @@ impl Plant for Integrator3 {
     }
 }
 
-struct Counter {
-    calls: Vec<(f64, f64)>,
+pub(crate) struct Counter {
+    pub(crate) calls: Vec<(f64, f64)>,
 }
 impl Controller<f64> for Counter {
     fn update(&mut self, m: &Measurement<f64>, _r: &RefSample<f64>) -> ControlOutput<f64> {
@@ -236,7 +236,7 @@ impl Controller<f64> for Counter {
     }
 }
 
-struct Still;
+pub(crate) struct Still;
 impl Trajectory<f64> for Still {
     fn sample(&self, _t: f64) -> RefSample<f64> {
         RefSample {
@@ -252,7 +252,7 @@ fn sampled_loop_order_zero_order_hold() {
     let ts = 0.01;
     let cfg = SimConfig {
         duration: 0.2,
-        timing: Timing::Sampled { period: ts },
+        timing: Timing::sampled(ts),
         integrator: Integrator::Rk4 { step: 0.0025 },
         max_distance: 1e9,
         max_speed: 1e9,

@@ -139,7 +139,7 @@ fn contact_aware_tracks_exactly_through_switches() {
 fn contact_aware_beats_passivity_sampled() {
     let model = Model::new(RobotParams::paper()).unwrap();
     let kp = Vector3::repeat(20.0);
-    let sampled = Timing::Sampled { period: 0.01 };
+    let sampled = Timing::sampled(0.01);
     let (rec_c, _) = run(&mut ContactAware::new(model, kp), sampled);
     let (rec_p, _) = run(&mut EnergyShaping::passivity(model, kp), sampled);
     let (ec, hc) = max_errors(&rec_c, 10.0);

@@ -34,7 +34,7 @@ fn continuous(duration: f64) -> SimConfig {
 fn sampled(duration: f64) -> SimConfig {
     SimConfig {
         duration,
-        timing: Timing::Sampled { period: 0.01 },
+        timing: Timing::sampled(0.01),
         integrator: Integrator::Rk4 { step: 0.001 },
         max_distance: 1e4,
         max_speed: 1e3,

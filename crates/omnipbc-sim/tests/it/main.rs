@@ -6,6 +6,7 @@ mod chatter;
 mod closed_loop;
 mod contact_aware;
 mod controllers;
+mod delay;
 mod odometry;
 mod plant_true;
 mod scenario_controllers;

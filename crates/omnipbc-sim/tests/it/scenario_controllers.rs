@@ -162,7 +162,7 @@ fn compare_and_sensor_errors_name_the_key() {
         (
             [30.0; 3],
             [5.0, 5.0, 1.0],
-            omnipbc_sim::sim::Timing::Sampled { period: 0.01 }
+            omnipbc_sim::sim::Timing::sampled(0.01)
         )
     );
 }

@@ -226,7 +226,7 @@ fn open_loop(
     };
     let cfg = SimConfig {
         duration,
-        timing: Timing::Sampled { period: 0.01 },
+        timing: Timing::sampled(0.01),
         integrator: Integrator::Rk4 { step },
         max_distance: 1e4,
         max_speed: 1e3,

@@ -56,6 +56,8 @@ macro_rules! gain_keys {
             $(#[$first_meta])* pub(crate) $first: Option<$first_ty>,
             /// s; 0 = continuous-time.
             pub(crate) sample_time: Option<f64>,
+            /// s; the measurement-to-actuation delay of a sampled controller (default 0).
+            pub(crate) actuation_delay: Option<f64>,
             $( $(#[$meta])* pub(crate) $key: Option<$ty>, )*
         }
 
@@ -497,9 +499,7 @@ pub(crate) fn validate_controller(
     }
     let law = (kind.parse)(ctx, &table, kp, g)?;
     let timing = if sample_time > 0.0 {
-        Timing::Sampled {
-            period: sample_time,
-        }
+        Timing::sampled(sample_time)
     } else {
         Timing::Continuous {
             output_interval: CONTINUOUS_OUTPUT_INTERVAL,

@@ -115,7 +115,7 @@ fn every_kind_is_documented_and_compared() {
             d,
             &model,
             compare::PAPER_KP,
-            crate::sim::Timing::Sampled { period: 0.01 },
+            crate::sim::Timing::sampled(0.01),
         );
         assert_eq!(spec.law.name(), d.name);
         assert_eq!(spec.law.descriptor().name, d.name);
