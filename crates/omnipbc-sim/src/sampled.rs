@@ -624,6 +624,118 @@ mod tests {
         assert!(sub.expect("rk4").identity_holds);
     }
 
+    /// The doubling solution of the discrete Lyapunov equation: on a 2x2 map it is the
+    /// Kronecker solution; on the 4x4 delayed map its own residual `A^T P A - P + I` is at
+    /// round-off; an unstable map has none.
+    #[test]
+    fn discrete_lyapunov_any_solves_its_equation() {
+        let phi = Matrix2::new(0.9, 0.2, -0.3, 0.7);
+        let p2 = discrete_lyapunov(&phi, &Matrix2::identity()).expect("stable");
+        let a = nalgebra::DMatrix::from_fn(2, 2, |i, j| phi[(i, j)]);
+        let p = discrete_lyapunov_any(&a).expect("stable");
+        assert!((p.fixed_view::<2, 2>(0, 0) - p2).amax() < 1e-12 * p2.amax());
+        let model = omnipbc_core::Model::new(omnipbc_core::RobotParams::paper()).expect("valid");
+        let (m, d) = (model.mass_diag().x, model.damping_diag().x);
+        let a = crate::analysis::delayed_map(m, d, 20.0, 0.0, 0.01, 1, 0.003);
+        let p = discrete_lyapunov_any(&a).expect("stable");
+        let res = a.transpose() * &p * &a - &p + nalgebra::DMatrix::identity(4, 4);
+        assert!(res.amax() < 1e-9 * p.amax(), "{res}");
+        let unstable =
+            nalgebra::DMatrix::from_diagonal(&nalgebra::DVector::from_vec(vec![1.01, 0.5]));
+        assert!(discrete_lyapunov_any(&unstable).is_none());
+    }
+
+    /// With `actuation_delay = 13 ms` (one sample and 3 ms) the regulation run's certificate
+    /// is that of the delayed loop and holds; with computed torque (`kp = 3600`, `kd = 120`)
+    /// and 20 ms of delay the delayed loop is not Schur stable, and there is no certificate.
+    /// The sub-step identity is not reported with a fraction of a sample.
+    #[test]
+    fn delayed_certificate_holds_on_regulation_and_is_absent_when_unstable() {
+        let text = PAPER
+            .replace("duration = 30.0", "duration = 3.0")
+            .replace(
+                "kind = \"circle\"\nradius = 0.8\nperiod = 30.0",
+                "kind = \"hold\"\npose = [0.0, 0.0, 0.0]",
+            )
+            .replace(
+                "[trajectory.heading]\nkind = \"ramp\"\nstart = 10.0\nrate = 0.32\n",
+                "",
+            )
+            .replace("pose = [0.8, 0.0, 0.0]", "pose = [0.05, -0.03, 0.0]")
+            .replace("windows = [[0.0, 10.0], [10.0, 30.0]]", "windows = []");
+        let delayed = text.replace(
+            "sample_time = 0.01",
+            "sample_time = 0.01\nactuation_delay = 0.013",
+        );
+        let s = Scenario::parse(&delayed, "hold.toml").expect("valid").0;
+        let run = report::run(&s);
+        assert!(run.failure.is_none());
+        let sd = run.metrics().sampled_data.expect("sampled");
+        assert!(sd.substeps.is_none());
+        let cert = sd.certificate.expect("linear");
+        assert!(cert.holds && cert.p.is_some(), "{cert:?}");
+        // On the exact linear loop V_d(k) - V_d(k+1) = |z_k|^2 (Q = I), with z built here
+        // from the rows: the heading stays 0, so per axis the held command is eq. (11)'s
+        // -K_p e (K_d = 0) and z = [e_k, e'_k, tau_{k-1}, tau_{k-2}].
+        let eq = crate::checks::linear_equivalent(&s, &s.model).expect("linear");
+        let ps: Vec<nalgebra::DMatrix<f64>> = eq
+            .axes
+            .iter()
+            .map(|a| {
+                let m =
+                    crate::analysis::delayed_map(a.plant_m, a.plant_d, 20.0, 0.0, 0.01, 1, 0.003);
+                discrete_lyapunov_any(&m).expect("stable")
+            })
+            .collect();
+        let r = &run.records;
+        let z = |k: usize, i: usize| {
+            let tau =
+                |j: Option<usize>| j.map_or(0.0, |j| -20.0 * (r[j].q[i] - r[j].reference.q[i]));
+            nalgebra::DVector::from_vec(vec![
+                r[k].q[i] - r[k].reference.q[i],
+                r[k].q_dot[i] - r[k].reference.q_dot[i],
+                tau(k.checked_sub(1)),
+                tau(k.checked_sub(2)),
+            ])
+        };
+        let vd = |k: usize| {
+            (0..3)
+                .map(|i| z(k, i).dot(&(&ps[i] * z(k, i))))
+                .sum::<f64>()
+        };
+        assert!((vd(0) - cert.initial).abs() <= 1e-12 * vd(0));
+        for k in 0..50 {
+            let z2: f64 = (0..3).map(|i| z(k, i).norm_squared()).sum();
+            let drop = vd(k) - vd(k + 1);
+            assert!((drop - z2).abs() <= 1e-6 * z2, "k = {k}: {drop} vs {z2}");
+        }
+        // On the paper circle (reference motion, rotation) the delayed certificate exists
+        // and fails, as the undelayed one does.
+        let circle = PAPER.replace(
+            "sample_time = 0.01",
+            "sample_time = 0.01\nactuation_delay = 0.013",
+        );
+        let s_c = Scenario::parse(&circle, "c.toml").expect("valid").0;
+        let c = report::run(&s_c)
+            .metrics()
+            .sampled_data
+            .expect("sampled")
+            .certificate
+            .expect("linear");
+        assert!(c.p.is_some() && !c.holds, "{c:?}");
+        let ct = delayed
+            .replace("actuation_delay = 0.013", "actuation_delay = 0.02")
+            .replace(
+                "kind = \"passivity\"\nkp = [20.0, 20.0, 20.0]",
+                "kind = \"computed-torque\"\nkp = [3600.0, 3600.0, 3600.0]\nkd = [120.0, 120.0, 120.0]",
+            );
+        let s = Scenario::parse(&ct, "ct.toml").expect("valid").0;
+        let eq = crate::checks::linear_equivalent(&s, &s.model).expect("linear");
+        let run = report::run(&s);
+        let cert = delayed_certificate(&eq, 0.01, 2, 0.0, &s.reference, &run.records);
+        assert!(cert.p.is_none() && !cert.holds);
+    }
+
     /// A gain for which the zero-order-hold loop is unstable (spectral radius >= 1) has no
     /// certificate: `p` is absent and `holds` is false.
     #[test]
