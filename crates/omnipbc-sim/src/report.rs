@@ -164,6 +164,8 @@ pub struct MetricsDoc {
     pub controller: &'static str,
     /// s; 0 for a continuous controller.
     pub sample_time_s: f64,
+    /// The measurement-to-actuation delay, s (`controller.actuation_delay`; 0 by default).
+    pub actuation_delay_s: f64,
     /// The scenario's duration, s.
     pub duration_s: f64,
     /// False for a partial run.
@@ -302,6 +304,7 @@ impl Run {
             sampled_data,
             controller: self.scenario.controller.law.name(),
             sample_time_s: self.scenario.controller.timing.sample_time(),
+            actuation_delay_s: self.scenario.controller.timing.delay(),
             duration_s: self.scenario.duration,
             complete: self.failure.is_none(),
             failure: self.failure.as_ref().map(|f| FailureDoc {

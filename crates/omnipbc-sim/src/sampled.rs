@@ -288,13 +288,7 @@ fn delayed_certificate<R: Trajectory<f64>>(
         })
         .collect();
     let Some(ps) = ps else {
-        return DiscreteCertificate {
-            p: None,
-            initial: f64::NAN,
-            max: f64::NAN,
-            along_run: None,
-            holds: false,
-        };
+        return NO_CERTIFICATE;
     };
     let errors: Vec<(Vector3<f64>, Vector3<f64>)> = records
         .iter()
@@ -319,17 +313,8 @@ fn delayed_certificate<R: Trajectory<f64>>(
                 .sum()
         })
         .collect();
-    let t: Vec<f64> = records.iter().map(|r| r.t).collect();
-    let along = monotonicity(&t, &vd, reference);
-    DiscreteCertificate {
-        p: Some(core::array::from_fn(|i| {
-            [ps[i][(0, 0)], ps[i][(0, 1)], ps[i][(1, 1)]]
-        })),
-        initial: vd.first().copied().unwrap_or(f64::NAN),
-        max: vd.iter().copied().fold(f64::NAN, f64::max),
-        along_run: along,
-        holds: along.is_some_and(|m| m.non_increasing),
-    }
+    let blocks = core::array::from_fn(|i| [ps[i][(0, 0)], ps[i][(0, 1)], ps[i][(1, 1)]]);
+    certificate_along(blocks, &vd, reference, records)
 }
 
 /// The sampled-data certificate along a run.
@@ -365,27 +350,39 @@ pub fn discrete_certificate<R: Trajectory<f64>>(
         })
         .collect();
     let Some(ps) = ps else {
-        return DiscreteCertificate {
-            p: None,
-            initial: f64::NAN,
-            max: f64::NAN,
-            along_run: None,
-            holds: false,
-        };
+        return NO_CERTIFICATE;
     };
     let vd: Vec<f64> = records.iter().map(|r| certificate_value(&ps, r)).collect();
+    let blocks = core::array::from_fn(|i| [ps[i][(0, 0)], ps[i][(0, 1)], ps[i][(1, 1)]]);
+    certificate_along(blocks, &vd, reference, records)
+}
+
+/// The certificate from `P`'s `[e, e']` blocks and `V_d` on every row.
+fn certificate_along<R: Trajectory<f64>>(
+    p: [[f64; 3]; 3],
+    vd: &[f64],
+    reference: &R,
+    records: &[Record],
+) -> DiscreteCertificate {
     let t: Vec<f64> = records.iter().map(|r| r.t).collect();
-    let along = monotonicity(&t, &vd, reference);
+    let along = monotonicity(&t, vd, reference);
     DiscreteCertificate {
-        p: Some(core::array::from_fn(|i| {
-            [ps[i][(0, 0)], ps[i][(0, 1)], ps[i][(1, 1)]]
-        })),
+        p: Some(p),
         initial: vd.first().copied().unwrap_or(f64::NAN),
         max: vd.iter().copied().fold(f64::NAN, f64::max),
         along_run: along,
         holds: along.is_some_and(|m| m.non_increasing),
     }
 }
+
+/// No certificate: the linearised sampled loop is not Schur stable.
+const NO_CERTIFICATE: DiscreteCertificate = DiscreteCertificate {
+    p: None,
+    initial: f64::NAN,
+    max: f64::NAN,
+    along_run: None,
+    holds: false,
+};
 
 /// `V_d = sum_i z_i^T P_i z_i`, `z_i = [e_i, e_i']`, `e = q - q_d` unwrapped.
 pub fn certificate_value(ps: &[Matrix2<f64>], r: &Record) -> f64 {
@@ -565,13 +562,10 @@ mod tests {
         assert!(cert.p.is_some() && !cert.holds, "{cert:?}");
     }
 
-    /// Regulation to a pose at constant heading: the linearised loop is the loop (C = 0, no
-    /// reference motion), so `V_d(k) - V_d(k+1) = z_k^T z_k` (Q = I) exactly, the certificate
-    /// holds, and V itself decreases; the sub-step identity still fails (the held voltage is
-    /// not the law's between samples). At rest on the set point it holds (u = 0 = the law).
-    #[test]
-    fn issue18_certificate_holds_on_linear_regulation() {
-        let text = PAPER
+    /// The paper's nominal scenario turned into 3 s of regulation from (0.05, -0.03, 0) m to
+    /// the origin at constant heading.
+    fn regulation() -> String {
+        PAPER
             .replace("duration = 30.0", "duration = 3.0")
             .replace(
                 "kind = \"circle\"\nradius = 0.8\nperiod = 30.0",
@@ -582,7 +576,16 @@ mod tests {
                 "",
             )
             .replace("pose = [0.8, 0.0, 0.0]", "pose = [0.05, -0.03, 0.0]")
-            .replace("windows = [[0.0, 10.0], [10.0, 30.0]]", "windows = []");
+            .replace("windows = [[0.0, 10.0], [10.0, 30.0]]", "windows = []")
+    }
+
+    /// Regulation to a pose at constant heading: the linearised loop is the loop (C = 0, no
+    /// reference motion), so `V_d(k) - V_d(k+1) = z_k^T z_k` (Q = I) exactly, the certificate
+    /// holds, and V itself decreases; the sub-step identity still fails (the held voltage is
+    /// not the law's between samples). At rest on the set point it holds (u = 0 = the law).
+    #[test]
+    fn issue18_certificate_holds_on_linear_regulation() {
+        let text = regulation();
         let s = Scenario::parse(&text, "hold.toml").expect("valid").0;
         let run = report::run(&s);
         assert!(run.failure.is_none());
@@ -651,18 +654,7 @@ mod tests {
     /// The sub-step identity is not reported with a fraction of a sample.
     #[test]
     fn delayed_certificate_holds_on_regulation_and_is_absent_when_unstable() {
-        let text = PAPER
-            .replace("duration = 30.0", "duration = 3.0")
-            .replace(
-                "kind = \"circle\"\nradius = 0.8\nperiod = 30.0",
-                "kind = \"hold\"\npose = [0.0, 0.0, 0.0]",
-            )
-            .replace(
-                "[trajectory.heading]\nkind = \"ramp\"\nstart = 10.0\nrate = 0.32\n",
-                "",
-            )
-            .replace("pose = [0.8, 0.0, 0.0]", "pose = [0.05, -0.03, 0.0]")
-            .replace("windows = [[0.0, 10.0], [10.0, 30.0]]", "windows = []");
+        let text = regulation();
         let delayed = text.replace(
             "sample_time = 0.01",
             "sample_time = 0.01\nactuation_delay = 0.013",

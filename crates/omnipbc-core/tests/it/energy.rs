@@ -340,3 +340,51 @@ fn smoothed_ramp_and_hold_are_the_documented_formulas() {
     assert_eq!(r.q_dot, Vector3::zeros());
     assert_eq!(hold.next_breakpoint(0.0), None);
 }
+
+/// The breakpoints of a heading ramp (docs/scenario.md, docs/simulator.md: the continuous-time
+/// loop stops there, because `theta_d'` or `theta_d''` has a kink): its start, and with a
+/// smoothing `T_s` the blend's end `start + T_s`; none after. Each one strictly after `t`.
+#[test]
+fn ramp_breakpoints_are_its_start_and_the_blend_end() {
+    let circle = Path::Circle {
+        radius: 0.8,
+        period: 30.0,
+        center: [0.0, 0.0],
+        phase: 0.0,
+    };
+    let smoothed = Reference {
+        path: circle,
+        heading: Heading::Ramp {
+            start: 10.0,
+            rate: 0.32,
+            initial: 0.0,
+            smoothing: 2.0,
+        },
+    };
+    for (t, next) in [
+        (0.0, Some(10.0)),
+        (9.999, Some(10.0)),
+        (10.0, Some(12.0)),
+        (11.0, Some(12.0)),
+        (12.0, None),
+        (13.0, None),
+    ] {
+        assert_eq!(smoothed.next_breakpoint(t), next, "smoothed ramp, t = {t}");
+    }
+    let sharp = Reference {
+        path: circle,
+        heading: Heading::Ramp {
+            start: 10.0,
+            rate: 0.32,
+            initial: 0.0,
+            smoothing: 0.0,
+        },
+    };
+    for (t, next) in [(0.0, Some(10.0)), (10.0, None), (10.5, None)] {
+        assert_eq!(
+            sharp.next_breakpoint(t),
+            next,
+            "ramp without smoothing, t = {t}"
+        );
+    }
+}
