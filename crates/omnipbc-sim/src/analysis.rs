@@ -96,7 +96,7 @@ impl AxisLoop {
         if whole == 0 && fraction == 0.0 {
             return self.sampled_spectral_radius(ts);
         }
-        delayed_spectral_radius(
+        spectral_radius(&delayed_map(
             self.plant_m,
             self.plant_d,
             self.held_kp,
@@ -104,7 +104,7 @@ impl AxisLoop {
             ts,
             whole,
             fraction,
-        )
+        ))
     }
 }
 
@@ -255,18 +255,10 @@ pub fn delayed_map(
     a
 }
 
-/// The spectral radius of [`delayed_map`] (the largest eigenvalue modulus).
-pub fn delayed_spectral_radius(
-    m: f64,
-    d: f64,
-    kp: f64,
-    kd: f64,
-    ts: f64,
-    whole: usize,
-    fraction: f64,
-) -> f64 {
-    delayed_map(m, d, kp, kd, ts, whole, fraction)
-        .complex_eigenvalues()
+/// The spectral radius of a one-sample map such as [`delayed_map`]'s (the largest eigenvalue
+/// modulus).
+pub fn spectral_radius(a: &nalgebra::DMatrix<f64>) -> f64 {
+    a.complex_eigenvalues()
         .iter()
         .map(|z| z.norm())
         .fold(0.0, f64::max)

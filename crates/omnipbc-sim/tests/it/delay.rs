@@ -8,7 +8,7 @@ use nalgebra::{Matrix2, Vector2, Vector3};
 use omnipbc_core::{
     ControlOutput, Controller, EnergyShaping, Measurement, Model, RefSample, Reference, RobotParams,
 };
-use omnipbc_sim::analysis::{delayed_map, delayed_spectral_radius, sampled_map};
+use omnipbc_sim::analysis::{delayed_map, sampled_map, spectral_radius};
 use omnipbc_sim::plant::NominalPlant;
 use omnipbc_sim::report;
 use omnipbc_sim::scenario::Scenario;
@@ -241,7 +241,7 @@ fn the_delayed_map_is_the_simulated_delayed_loop() {
     }
     assert!(worst < 1e-10, "worst deviation {worst}");
     // The run decays, as the map's spectral radius below 1 says.
-    let rho = delayed_spectral_radius(m, d, kp, kd, ts, whole, fraction);
+    let rho = spectral_radius(&a);
     assert!(rho < 1.0, "{rho}");
     assert!(out.records.last().unwrap().q.x.abs() < 0.1);
 }
@@ -274,7 +274,7 @@ fn the_delay_key_reaches_the_timing_and_the_sampled_loop_check() {
     for delay in [0.0, 0.02] {
         let (s, warnings) = Scenario::parse(&ct(delay), "ct").unwrap();
         // Computed torque's held command: M kp on e, M kd - D on e'.
-        let rho = delayed_spectral_radius(
+        let rho = spectral_radius(&delayed_map(
             m,
             dd,
             m * 3600.0,
@@ -282,7 +282,7 @@ fn the_delay_key_reaches_the_timing_and_the_sampled_loop_check() {
             0.01,
             (delay / 0.01).round() as usize,
             0.0,
-        );
+        ));
         let warned = warnings.iter().any(|w| w.key == "controller.sample_time");
         assert_eq!(
             warned,
