@@ -164,7 +164,9 @@ pub struct MetricsDoc {
     pub controller: &'static str,
     /// s; 0 for a continuous controller.
     pub sample_time_s: f64,
-    /// The measurement-to-actuation delay, s (`controller.actuation_delay`; 0 by default).
+    /// The measurement-to-actuation delay, s (`controller.actuation_delay`); written only
+    /// when it is not 0, so that runs without a delay keep their bytes.
+    #[serde(skip_serializing_if = "is_zero")]
     pub actuation_delay_s: f64,
     /// The scenario's duration, s.
     pub duration_s: f64,
@@ -348,4 +350,9 @@ impl Run {
         out.flush()?;
         Ok(())
     }
+}
+
+/// For `skip_serializing_if`: a value of exactly 0.
+fn is_zero(v: &f64) -> bool {
+    *v == 0.0
 }

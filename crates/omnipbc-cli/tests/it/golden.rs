@@ -32,7 +32,6 @@ const NEW_METRICS_KEYS: &[&str] = &[
     "passivity.inequality_tolerance",
     "stability_along_run",
     "sampled_data",
-    "actuation_delay_s",
 ];
 
 /// `json` without the keys in `drop` (dotted paths into objects).

@@ -263,6 +263,20 @@ fn the_delay_key_reaches_the_timing_and_the_sampled_loop_check() {
             delay: 0.005
         }
     );
+    // metrics.json echoes the delay, and only when there is one.
+    let short = |t: &str| {
+        t.replace("duration = 30.0", "duration = 0.1")
+            .replace("windows = [[0.0, 10.0], [10.0, 30.0]]", "windows = []")
+    };
+    let json = |s: &Scenario| serde_json::to_value(report::run(s).metrics()).unwrap();
+    let (d, _) = Scenario::parse(
+        &short(&with("sample_time = 0.01\nactuation_delay = 0.005")),
+        "d",
+    )
+    .unwrap();
+    assert_eq!(json(&d)["actuation_delay_s"], serde_json::json!(0.005));
+    let (plain, _) = Scenario::parse(&short(PAPER), "p").unwrap();
+    assert!(json(&plain).get("actuation_delay_s").is_none());
     let ct = |delay: f64| {
         with(&format!("sample_time = 0.01\nactuation_delay = {delay:?}")).replace(
             "kind = \"passivity\"\nkp = [20.0, 20.0, 20.0]",
