@@ -39,6 +39,10 @@ pub struct RunSummary {
     pub controller: &'static str,
     /// s; 0 for a continuous controller.
     pub sample_time_s: f64,
+    /// The measurement-to-actuation delay, s (`controller.actuation_delay`); written only
+    /// when it is not 0, so that runs without a delay keep their bytes.
+    #[serde(skip_serializing_if = "is_zero")]
+    pub actuation_delay_s: f64,
     /// The scenario's duration, s.
     pub duration_s: f64,
     /// False for a partial run.
@@ -192,6 +196,7 @@ impl Run {
             sampled_data,
             controller: law.name(),
             sample_time_s: self.scenario.controller.timing.sample_time(),
+            actuation_delay_s: self.scenario.controller.timing.delay(),
             duration_s: self.scenario.duration,
             complete: self.failure.is_none(),
             failure: self.failure.as_ref().map(|f| FailureDoc {
@@ -213,4 +218,9 @@ impl Run {
             whole_voltage: VoltageMetrics::over(&self.records, &hp, 0.0, end),
         }
     }
+}
+
+/// For `skip_serializing_if`: a value of exactly 0.
+fn is_zero(v: &f64) -> bool {
+    *v == 0.0
 }

@@ -8,6 +8,7 @@ mod checks;
 mod closed_loop;
 mod contact_aware;
 mod controllers;
+mod delay;
 mod kinds;
 mod layout;
 mod odometry;
