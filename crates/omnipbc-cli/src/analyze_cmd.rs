@@ -3,7 +3,7 @@
 //! enough (damping ratio below the target on some axis, K_d = 0).
 
 use crate::out::load;
-use crate::plots::{err, line_panel, register_font, Series, COLORS};
+use crate::plots::{err, panel, register_font, Mark, Panel, Series, COLORS};
 use crate::ranges::{parse_range, Range};
 use crate::Failure;
 use anyhow::Context;
@@ -136,8 +136,39 @@ fn plot<DB: DrawingBackend>(
         Vary::GearRatio => p.gear_ratio,
         Vary::WheelRadius => p.wheel_radius_m,
     };
-    let mut marks = vec![nominal];
-    marks.extend(crossing);
+    // The scenario's value and the boundary: labelled, dashed, in colours of their own (the
+    // light grey lines are the grid).
+    let nominal_label = format!("scenario {} = {nominal:.4}", vary.name());
+    let boundary_label = crossing.map(|c| format!("boundary {c:.4}"));
+    let mut marks = vec![Mark {
+        x: nominal,
+        label: Some(&nominal_label),
+        color: RGBColor(148, 103, 189),
+    }];
+    if let (Some(c), Some(l)) = (crossing, &boundary_label) {
+        marks.push(Mark {
+            x: c,
+            label: Some(l),
+            color: RGBColor(255, 127, 14),
+        });
+    }
+    let lp = |area: &DrawingArea<DB, plotters::coord::Shift>,
+              caption: &str,
+              y_label: &str,
+              series: &[Series<'_>]|
+     -> anyhow::Result<()> {
+        panel(
+            area,
+            &Panel {
+                caption,
+                x_label: vary.label(),
+                y_label,
+                series,
+                marks: &marks,
+                y_range: None,
+            },
+        )
+    };
     let per_axis = |f: &dyn Fn(&DampingPoint, usize) -> f64| -> Vec<Series<'static>> {
         (0..3)
             .filter(|i| *i != 1) // y equals x
@@ -150,17 +181,15 @@ fn plot<DB: DrawingBackend>(
             })
             .collect()
     };
-    line_panel(
+    lp(
         &panels[0],
         "Own damping D (Remark 1)",
-        vary.label(),
-        "D",
+        "D [V s/m] (theta: V m s)",
         &per_axis(&|p, i| p.d[i]),
-        &marks,
     )?;
     let mut zeta = per_axis(&|p, i| p.damping_ratio[i]);
     zeta.push((
-        "target",
+        "target zeta",
         COLORS[1],
         pts.iter().map(|p| (x(p), target)).collect(),
     ));
@@ -170,14 +199,12 @@ fn plot<DB: DrawingBackend>(
         ),
         None => format!("Damping ratio with K_d = 0; target zeta >= {target}"),
     };
-    line_panel(&panels[1], &caption, vary.label(), "zeta", &zeta, &marks)?;
-    line_panel(
+    lp(&panels[1], &caption, "zeta [-]", &zeta)?;
+    lp(
         &panels[2],
         "Slow closed-loop pole (real part)",
-        vary.label(),
         "Re s_slow [1/s]",
         &per_axis(&|p, i| p.slow_pole[i]),
-        &marks,
     )?;
     root.present().map_err(err)
 }

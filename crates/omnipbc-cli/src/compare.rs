@@ -232,7 +232,7 @@ fn overlay<DB: DrawingBackend>(
             &panels[0],
             "Translation error |e_xy|",
             "t [s]",
-            "[mm]",
+            "|e_xy| [mm]",
             &top,
             &marks,
         )?;
@@ -286,7 +286,8 @@ fn write_all(dir: &Path, doc: &CompareDoc<'_>, runs: &[Run], plot: bool) -> Resu
     if plot {
         write_plots(dir, runs).map_err(|e| format!("{e:#}"))?;
     }
-    Ok(())
+    crate::report_html::write_compare(dir, runs, &doc.rows, plot)
+        .map_err(|e| format!("report.html: {e}"))
 }
 
 pub fn compare(

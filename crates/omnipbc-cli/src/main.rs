@@ -5,11 +5,13 @@ mod analyze_cmd;
 mod compare;
 mod energy_plot;
 mod export_c;
+mod mcap_out;
 mod model_cmd;
 mod out;
 mod outdir;
 mod plots;
 mod ranges;
+mod report_html;
 mod run_plots;
 mod sweep_cmd;
 mod sweep_plots;
@@ -31,7 +33,7 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
-    /// Simulate a scenario; write timeseries.csv, metrics.json and plots into DIR.
+    /// Simulate a scenario; write timeseries.csv, metrics.json, plots and report.html into DIR.
     Run {
         /// The scenario file (TOML).
         file: PathBuf,
@@ -44,6 +46,9 @@ enum Command {
         /// Skip the plots (CSV and JSON only).
         #[arg(long)]
         no_plots: bool,
+        /// Also write run.mcap, the run for Foxglove (docs/report.md).
+        #[arg(long)]
+        mcap: bool,
     },
     /// Run one scenario under several controllers (gains matched, or from [compare.<kind>]
     /// tables); write a table (Markdown, CSV, JSON) and overlay plots into DIR.
@@ -135,7 +140,8 @@ fn main() -> ExitCode {
             out,
             force,
             no_plots,
-        } => out::run(&file, &out, force, !no_plots),
+            mcap,
+        } => out::run(&file, &out, force, !no_plots, mcap),
         Command::Model {
             file,
             json,

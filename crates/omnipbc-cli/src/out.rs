@@ -40,7 +40,7 @@ pub(crate) fn write_files(dir: &Path, run: &Run, plot: bool) -> Result<(), Strin
     Ok(())
 }
 
-pub fn run(file: &Path, out: &Path, force: bool, plot: bool) -> Result<(), Failure> {
+pub fn run(file: &Path, out: &Path, force: bool, plot: bool, mcap: bool) -> Result<(), Failure> {
     let scenario = load(file)?;
     let dir = OutDir::claim(out, force, crate::outdir::Mode::Replace, &[file])?;
     let run = report::run(&scenario);
@@ -64,7 +64,15 @@ pub fn run(file: &Path, out: &Path, force: bool, plot: bool) -> Result<(), Failu
         );
     }
     let staging = dir.staging()?;
-    if let Err(e) = write_files(staging.path(), &run, plot) {
+    if let Err(e) = write_files(staging.path(), &run, plot).and_then(|()| {
+        let report = staging.path().join("report.html");
+        crate::report_html::write_run(staging.path(), &run, plot)
+            .map_err(|e| format!("{}: {e}", report.display()))?;
+        if mcap {
+            crate::mcap_out::write(&staging.path().join("run.mcap"), &run)?;
+        }
+        Ok(())
+    }) {
         return Err(Failure::Run(format!("writing the results failed: {e}")));
     }
     match &run.failure {

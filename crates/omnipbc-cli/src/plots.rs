@@ -36,9 +36,20 @@ pub(crate) const LIGHT: [RGBColor; 3] = [
     RGBColor(150, 215, 150),
 ];
 pub(crate) const GREY: RGBColor = RGBColor(110, 110, 110);
+/// The desired (reference) signal: drawn wide and light underneath the actual one, so that
+/// both stay visible where they coincide.
+pub(crate) const DESIRED: RGBColor = RGBColor(175, 175, 175);
 
 pub(crate) type Series<'a> = (&'a str, RGBColor, Vec<(f64, f64)>);
 
+/// The width in pixels of the legend column right of every line panel (legends sit outside
+/// the data).
+pub(crate) const LEGEND_WIDTH: u32 = 240;
+
+/// The axis range of `values`: padded 6 % of the span. A flat series (span below round-off,
+/// e.g. a heading error of 1e-18 in a run without rotation) gets a range of +-1 display unit
+/// around it when it is near zero, +-10 % of its value otherwise, instead of an axis of
+/// width 1e-9 labelled `0.0`, `-0.0`.
 pub(crate) fn range(values: impl Iterator<Item = f64>) -> (f64, f64) {
     let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
     for v in values.filter(|v| v.is_finite()) {
@@ -48,12 +59,250 @@ pub(crate) fn range(values: impl Iterator<Item = f64>) -> (f64, f64) {
     if !lo.is_finite() {
         return (-1.0, 1.0);
     }
-    // Pad by 6 % of the span, and by enough of the magnitude that a flat series (or one whose
-    // span is below the values' round-off) still gets an axis of non-zero width.
-    let pad = ((hi - lo) * 0.06)
-        .max(1e-9)
-        .max(1e-6 * lo.abs().max(hi.abs()));
+    let mag = lo.abs().max(hi.abs());
+    if hi - lo <= 1e-9 * mag.max(1.0) {
+        let pad = if mag < 1e-6 { 1.0 } else { 0.1 * mag };
+        let mid = 0.5 * (lo + hi);
+        return (mid - pad, mid + pad);
+    }
+    let pad = (hi - lo) * 0.06;
     (lo - pad, hi + pad)
+}
+
+/// The range of `values` between their `q` and `1 - q` quantiles, padded: a panel whose
+/// data has an isolated spike (dV/dt at t = 0) shows the rest. Returns the range and the
+/// extreme values outside it, if any.
+pub(crate) fn robust_range(
+    values: impl Iterator<Item = f64>,
+    q: f64,
+) -> ((f64, f64), Option<(f64, f64)>) {
+    let mut v: Vec<f64> = values.filter(|v| v.is_finite()).collect();
+    if v.is_empty() {
+        return ((-1.0, 1.0), None);
+    }
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    let at = |p: f64| v[((p * (n - 1) as f64).round() as usize).min(n - 1)];
+    let (lo, hi) = range([at(q), at(1.0 - q)].into_iter());
+    let outside = (v[0] < lo || v[n - 1] > hi).then_some((v[0], v[n - 1]));
+    ((lo, hi), outside)
+}
+
+/// Tick labels with as many decimals as the axis span needs, and no `-0`.
+pub(crate) fn tick_label(span: f64) -> impl Fn(&f64) -> String {
+    let decimals = if span > 0.0 && span.is_finite() {
+        // About ten ticks: a step near span / 12 needs this many decimals.
+        (-(span / 12.0).log10()).ceil().clamp(0.0, 9.0) as usize
+    } else {
+        1
+    };
+    move |v: &f64| {
+        let s = format!("{v:.decimals$}");
+        if s.trim_start_matches('-')
+            .chars()
+            .all(|c| c == '0' || c == '.')
+        {
+            s.trim_start_matches('-').to_string()
+        } else {
+            s
+        }
+    }
+}
+
+/// A vertical line across a panel at `x`: an unlabelled window mark (light grey), or a
+/// labelled, coloured, dashed reference (the scenario's value, a boundary) with a legend entry.
+pub(crate) struct Mark<'a> {
+    pub x: f64,
+    pub label: Option<&'a str>,
+    pub color: RGBColor,
+}
+
+/// One line panel: the data, the marks, a legend column at the right.
+pub(crate) struct Panel<'a> {
+    pub caption: &'a str,
+    pub x_label: &'a str,
+    pub y_label: &'a str,
+    pub series: &'a [Series<'a>],
+    pub marks: &'a [Mark<'a>],
+    /// A fixed y range (values outside are drawn at its edge); `None`: from the data.
+    pub y_range: Option<(f64, f64)>,
+}
+
+pub(crate) fn err<E: std::fmt::Debug>(e: E) -> anyhow::Error {
+    anyhow!("plotting failed: {e:?}")
+}
+
+/// Unlabelled window marks at `xs`.
+pub(crate) fn window_marks<'a>(xs: &[f64]) -> Vec<Mark<'a>> {
+    xs.iter()
+        .map(|&x| Mark {
+            x,
+            label: None,
+            color: GREY,
+        })
+        .collect()
+}
+
+/// A line panel with unlabelled window marks at `markers`.
+pub(crate) fn line_panel<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    caption: &str,
+    x_label: &str,
+    y_label: &str,
+    series: &[Series<'_>],
+    markers: &[f64],
+) -> Result<()> {
+    panel(
+        area,
+        &Panel {
+            caption,
+            x_label,
+            y_label,
+            series,
+            marks: &window_marks(markers),
+            y_range: None,
+        },
+    )
+}
+
+/// Draws `p` on `area`: the chart on the left, its legend in a column at the right.
+pub(crate) fn panel<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    p: &Panel<'_>,
+) -> Result<()> {
+    let (w, _) = area.dim_in_pixel();
+    let (chart_area, legend_area) = area.split_horizontally(w.saturating_sub(LEGEND_WIDTH));
+    let (x0, x1) = range(p.series.iter().flat_map(|s| s.2.iter().map(|q| q.0)));
+    let (y0, y1) = p
+        .y_range
+        .unwrap_or_else(|| range(p.series.iter().flat_map(|s| s.2.iter().map(|q| q.1))));
+    let mut chart = ChartBuilder::on(&chart_area)
+        .caption(p.caption, ("sans-serif", 19))
+        .margin(12)
+        .x_label_area_size(42)
+        .y_label_area_size(80)
+        .build_cartesian_2d(x0..x1, y0..y1)
+        .map_err(err)?;
+    let (fx, fy) = (tick_label(x1 - x0), tick_label(y1 - y0));
+    chart
+        .configure_mesh()
+        .x_desc(p.x_label)
+        .y_desc(p.y_label)
+        .x_label_formatter(&fx)
+        .y_label_formatter(&fy)
+        .label_style(("sans-serif", 15))
+        .axis_desc_style(("sans-serif", 17))
+        .light_line_style(RGBColor(240, 240, 240))
+        .bold_line_style(RGBColor(218, 218, 218))
+        .draw()
+        .map_err(err)?;
+    let clip = |y: f64| y.clamp(y0, y1);
+    for m in p.marks.iter().filter(|m| m.x >= x0 && m.x <= x1) {
+        if m.label.is_some() {
+            chart
+                .draw_series(DashedLineSeries::new(
+                    [(m.x, y0), (m.x, y1)],
+                    8,
+                    5,
+                    m.color.stroke_width(2),
+                ))
+                .map_err(err)?;
+        } else {
+            chart
+                .draw_series(LineSeries::new(
+                    [(m.x, y0), (m.x, y1)],
+                    m.color.mix(0.35).stroke_width(1),
+                ))
+                .map_err(err)?;
+        }
+    }
+    for (_, color, pts) in p.series {
+        let width = if *color == DESIRED { 6 } else { 2 };
+        // A non-finite value breaks the line instead of being drawn somewhere.
+        for segment in pts.split(|q| !q.1.is_finite()) {
+            let clipped: Vec<(f64, f64)> = segment.iter().map(|&(x, y)| (x, clip(y))).collect();
+            let px: Vec<(i32, i32)> = clipped.iter().map(|&q| chart.backend_coord(&q)).collect();
+            for piece in sharp_turn_pieces(&px) {
+                chart
+                    .draw_series(LineSeries::new(
+                        clipped[piece].iter().copied(),
+                        color.stroke_width(width),
+                    ))
+                    .map_err(err)?;
+            }
+        }
+    }
+    let mut entries: Vec<(&str, RGBColor, bool)> =
+        p.series.iter().map(|s| (s.0, s.1, false)).collect();
+    entries.extend(
+        p.marks
+            .iter()
+            .filter_map(|m| m.label.map(|l| (l, m.color, true))),
+    );
+    legend(&legend_area, &entries, 48)
+}
+
+/// The index ranges of the pieces a polyline (in pixels) is drawn in: it is cut at every
+/// turn sharper than 120 degrees, where the bitmap backend's mitred join of a wide line would
+/// shoot a spike far beyond the data (a reversal such as a clipped peak).
+pub(crate) fn sharp_turn_pieces(px: &[(i32, i32)]) -> Vec<std::ops::Range<usize>> {
+    let mut pieces = Vec::new();
+    let mut start = 0;
+    let mut last_dir: Option<(f64, f64)> = None;
+    for k in 1..px.len() {
+        let (dx, dy) = (
+            f64::from(px[k].0 - px[k - 1].0),
+            f64::from(px[k].1 - px[k - 1].1),
+        );
+        let n = dx.hypot(dy);
+        if n == 0.0 {
+            continue;
+        }
+        let dir = (dx / n, dy / n);
+        if let Some(prev) = last_dir {
+            if prev.0 * dir.0 + prev.1 * dir.1 < -0.5 {
+                pieces.push(start..k);
+                start = k - 1;
+            }
+        }
+        last_dir = Some(dir);
+    }
+    pieces.push(start..px.len());
+    pieces
+}
+
+/// A legend column: one entry per (label, colour, dashed), from `top` pixels down.
+pub(crate) fn legend<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    entries: &[(&str, RGBColor, bool)],
+    top: i32,
+) -> Result<()> {
+    for (k, (label, color, dashed)) in entries.iter().enumerate() {
+        let y = top + 22 * k as i32;
+        if *dashed {
+            for x in [4, 18] {
+                area.draw(&PathElement::new(
+                    [(x, y), (x + 9, y)],
+                    color.stroke_width(2),
+                ))
+                .map_err(err)?;
+            }
+        } else {
+            let width = if *color == DESIRED { 6 } else { 3 };
+            area.draw(&PathElement::new(
+                [(4, y), (28, y)],
+                color.stroke_width(width),
+            ))
+            .map_err(err)?;
+        }
+        area.draw(&Text::new(
+            label.to_string(),
+            (34, y - 8),
+            ("sans-serif", 14).into_font().color(&BLACK),
+        ))
+        .map_err(err)?;
+    }
+    Ok(())
 }
 
 /// Runs plotting code so that a panic inside the plotting library (it overflows on some
@@ -77,63 +326,6 @@ pub(crate) fn guarded<T>(what: &str, f: impl FnOnce() -> Result<T>) -> Result<T>
             ))
         }
     }
-}
-
-pub(crate) fn err<E: std::fmt::Debug>(e: E) -> anyhow::Error {
-    anyhow!("plotting failed: {e:?}")
-}
-
-pub(crate) fn line_panel<DB: DrawingBackend>(
-    area: &DrawingArea<DB, Shift>,
-    caption: &str,
-    x_label: &str,
-    y_label: &str,
-    series: &[Series<'_>],
-    markers: &[f64],
-) -> Result<()> {
-    let (x0, x1) = range(series.iter().flat_map(|s| s.2.iter().map(|p| p.0)));
-    let (y0, y1) = range(series.iter().flat_map(|s| s.2.iter().map(|p| p.1)));
-    let mut chart = ChartBuilder::on(area)
-        .caption(caption, ("sans-serif", 22))
-        .margin(12)
-        .x_label_area_size(42)
-        .y_label_area_size(70)
-        .build_cartesian_2d(x0..x1, y0..y1)
-        .map_err(err)?;
-    chart
-        .configure_mesh()
-        .x_desc(x_label)
-        .y_desc(y_label)
-        .label_style(("sans-serif", 15))
-        .axis_desc_style(("sans-serif", 17))
-        .light_line_style(RGBColor(235, 235, 235))
-        .draw()
-        .map_err(err)?;
-    for &t in markers {
-        chart
-            .draw_series(LineSeries::new(
-                [(t, y0), (t, y1)],
-                GREY.mix(0.35).stroke_width(1),
-            ))
-            .map_err(err)?;
-    }
-    for (name, color, pts) in series {
-        let c = *color;
-        chart
-            .draw_series(LineSeries::new(pts.iter().copied(), c.stroke_width(2)))
-            .map_err(err)?
-            .label(*name)
-            .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], c.stroke_width(2)));
-    }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
-        .label_font(("sans-serif", 15))
-        .background_style(WHITE.mix(0.85))
-        .border_style(GREY)
-        .draw()
-        .map_err(err)?;
-    Ok(())
 }
 
 /// A figure that can be drawn on any plotters backend (PNG and SVG share one drawing).

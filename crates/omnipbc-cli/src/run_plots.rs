@@ -1,9 +1,9 @@
-//! The figures of one run (`trajectory`, `errors`, `voltages`, `energy`), each written as
-//! PNG and SVG with the primitives of [`crate::plots`].
+//! The figures of one run (`trajectory`, `pose`, `velocities`, `errors`, `voltages`,
+//! `energy`), each written as PNG and SVG with the primitives of [`crate::plots`].
 
 use crate::plots::{
-    err, guarded, line_panel, png_and_svg, range, register_font, Drawing, Series, COLORS, GREY,
-    LIGHT,
+    err, guarded, legend, line_panel, png_and_svg, range, register_font, tick_label, Drawing,
+    Series, COLORS, DESIRED, LEGEND_WIDTH, LIGHT,
 };
 use anyhow::Result;
 use omnipbc_sim::metrics::tracking_error;
@@ -17,10 +17,7 @@ fn trajectory<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, run: &Run) -> R
     let rec = &run.records;
     // Odometry runs: the estimate the controller read is drawn beside the true path (the
     // paper's Fig. 9 shows the estimate; the true path it could not observe).
-    let odometry = matches!(
-        run.scenario.measurement,
-        omnipbc_sim::hardware::MeasurementSpec::Odometry { .. }
-    );
+    let odometry = odometry(run);
     let est = |r: &omnipbc_sim::sim::Record| {
         if odometry {
             (r.measurement.q.x, r.measurement.q.y)
@@ -36,7 +33,9 @@ fn trajectory<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, run: &Run) -> R
     let half = 0.5 * (x1 - x0).max(y1 - y0);
     let (cx, cy) = (0.5 * (x0 + x1), 0.5 * (y0 + y1));
     (x0, x1, y0, y1) = (cx - half, cx + half, cy - half, cy + half);
-    let mut chart = ChartBuilder::on(root)
+    let (w, _) = root.dim_in_pixel();
+    let (plot_area, legend_area) = root.split_horizontally(w - LEGEND_WIDTH);
+    let mut chart = ChartBuilder::on(&plot_area)
         .caption(
             format!("{}: path in the plane", run.scenario.name),
             ("sans-serif", 22),
@@ -46,10 +45,13 @@ fn trajectory<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, run: &Run) -> R
         .y_label_area_size(65)
         .build_cartesian_2d(x0..x1, y0..y1)
         .map_err(err)?;
+    let (fx, fy) = (tick_label(x1 - x0), tick_label(y1 - y0));
     chart
         .configure_mesh()
         .x_desc("x [m]")
         .y_desc("y [m]")
+        .x_label_formatter(&fx)
+        .y_label_formatter(&fy)
         .label_style(("sans-serif", 15))
         .axis_desc_style(("sans-serif", 17))
         .light_line_style(RGBColor(235, 235, 235))
@@ -58,48 +60,129 @@ fn trajectory<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, run: &Run) -> R
     chart
         .draw_series(LineSeries::new(
             rec.iter().map(|r| (r.reference.q.x, r.reference.q.y)),
-            GREY.stroke_width(4),
+            DESIRED.stroke_width(6),
         ))
-        .map_err(err)?
-        .label("desired")
-        .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], GREY.stroke_width(4)));
+        .map_err(err)?;
     chart
         .draw_series(LineSeries::new(
             rec.iter().map(|r| (r.q.x, r.q.y)),
             COLORS[0].stroke_width(2),
         ))
-        .map_err(err)?
-        .label(if odometry { "actual (true)" } else { "actual" })
-        .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], COLORS[0].stroke_width(2)));
+        .map_err(err)?;
     if odometry {
         chart
             .draw_series(LineSeries::new(
                 rec.iter().map(est),
                 COLORS[1].stroke_width(2),
             ))
-            .map_err(err)?
-            .label("odometry estimate")
-            .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], COLORS[1].stroke_width(2)));
+            .map_err(err)?;
     }
     if let Some(first) = rec.first() {
         chart
             .draw_series([Circle::new((first.q.x, first.q.y), 5, COLORS[2].filled())])
-            .map_err(err)?
-            .label("start")
-            .legend(|(x, y)| Circle::new((x + 10, y), 5, COLORS[2].filled()));
+            .map_err(err)?;
     }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
-        .label_font(("sans-serif", 15))
-        .background_style(WHITE.mix(0.85))
-        .border_style(GREY)
-        .draw()
-        .map_err(err)?;
+    let mut entries = vec![
+        ("desired", DESIRED, false),
+        (
+            if odometry { "actual (true)" } else { "actual" },
+            COLORS[0],
+            false,
+        ),
+    ];
+    if odometry {
+        entries.push(("odometry estimate", COLORS[1], false));
+    }
+    entries.push(("start (green dot)", COLORS[2], false));
+    legend(&legend_area, &entries, 60)
+}
+
+fn odometry(run: &Run) -> bool {
+    matches!(
+        run.scenario.measurement,
+        omnipbc_sim::hardware::MeasurementSpec::Odometry { .. }
+    )
+}
+
+/// x, y, theta desired and actual over time (and the odometry estimate the controller read,
+/// when the run has one): the signals of the paper's Figs. 3, 4, 9 and 10.
+fn pose<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, run: &Run) -> Result<()> {
+    root.fill(&WHITE).map_err(err)?;
+    let panels = root.split_evenly((3, 1));
+    let rec = &run.records;
+    let marks = window_marks(run);
+    let names = ["x", "y", "theta"];
+    let units = ["x [m]", "y [m]", "theta [rad]"];
+    for i in 0..3 {
+        let mut s: Vec<Series<'_>> = vec![
+            (
+                ["x_d (desired)", "y_d (desired)", "theta_d (desired)"][i],
+                DESIRED,
+                rec.iter().map(|r| (r.t, r.reference.q[i])).collect(),
+            ),
+            (
+                ["x (actual)", "y (actual)", "theta (actual)"][i],
+                COLORS[0],
+                rec.iter().map(|r| (r.t, r.q[i])).collect(),
+            ),
+        ];
+        if odometry(run) {
+            s.push((
+                [
+                    "x_hat (odometry)",
+                    "y_hat (odometry)",
+                    "theta_hat (odometry)",
+                ][i],
+                COLORS[1],
+                rec.iter().map(|r| (r.t, r.measurement.q[i])).collect(),
+            ));
+        }
+        line_panel(
+            &panels[i],
+            &format!("{}: desired and actual", names[i]),
+            "t [s]",
+            units[i],
+            &s,
+            &marks,
+        )?;
+    }
     Ok(())
 }
 
-fn window_marks(run: &Run) -> Vec<f64> {
+/// x', y', theta' desired and actual over time: the paper's Fig. 6.
+fn velocities<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, run: &Run) -> Result<()> {
+    root.fill(&WHITE).map_err(err)?;
+    let panels = root.split_evenly((3, 1));
+    let rec = &run.records;
+    let marks = window_marks(run);
+    let names = ["x'", "y'", "theta'"];
+    let units = ["x' [m/s]", "y' [m/s]", "theta' [rad/s]"];
+    for i in 0..3 {
+        let s: Vec<Series<'_>> = vec![
+            (
+                ["x_d' (desired)", "y_d' (desired)", "theta_d' (desired)"][i],
+                DESIRED,
+                rec.iter().map(|r| (r.t, r.reference.q_dot[i])).collect(),
+            ),
+            (
+                ["x' (actual)", "y' (actual)", "theta' (actual)"][i],
+                COLORS[0],
+                rec.iter().map(|r| (r.t, r.q_dot[i])).collect(),
+            ),
+        ];
+        line_panel(
+            &panels[i],
+            &format!("Velocity {}: desired and actual", names[i]),
+            "t [s]",
+            units[i],
+            &s,
+            &marks,
+        )?;
+    }
+    Ok(())
+}
+
+pub(crate) fn window_marks(run: &Run) -> Vec<f64> {
     let mut m: Vec<f64> = run
         .scenario
         .windows
@@ -226,6 +309,8 @@ fn voltages<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, run: &Run) -> Res
 #[derive(Clone, Copy)]
 enum Figure {
     Trajectory,
+    Pose,
+    Velocities,
     Errors,
     Voltages,
     Energy,
@@ -234,6 +319,8 @@ enum Figure {
 fn draw<DB: DrawingBackend>(fig: Figure, root: &DrawingArea<DB, Shift>, run: &Run) -> Result<()> {
     match fig {
         Figure::Trajectory => trajectory(root, run),
+        Figure::Pose => pose(root, run),
+        Figure::Velocities => velocities(root, run),
         Figure::Errors => errors(root, run),
         Figure::Voltages => voltages(root, run),
         Figure::Energy => crate::energy_plot::energy(root, run, &window_marks(run)),
@@ -252,15 +339,24 @@ fn both(dir: &Path, name: &str, size: (u32, u32), run: &Run, fig: Figure) -> Res
     png_and_svg(dir, name, size, &RunFigure(fig, run))
 }
 
-/// Writes `trajectory`, `errors`, `voltages` and `energy` as PNG and SVG into `dir`.
+/// Writes `trajectory`, `pose`, `velocities`, `errors`, `voltages` and `energy` as PNG and
+/// SVG into `dir`.
 pub fn write_all(dir: &Path, run: &Run) -> Result<()> {
     guarded("the run", || {
         register_font()?;
-        both(dir, "trajectory", (800, 800), run, Figure::Trajectory)?;
+        both(
+            dir,
+            "trajectory",
+            (800 + LEGEND_WIDTH, 800),
+            run,
+            Figure::Trajectory,
+        )?;
+        both(dir, "pose", (1000, 1000), run, Figure::Pose)?;
+        both(dir, "velocities", (1000, 1000), run, Figure::Velocities)?;
         let errors_height = if switched(run) { 1200 } else { 800 };
         both(dir, "errors", (1000, errors_height), run, Figure::Errors)?;
         both(dir, "voltages", (1000, 500), run, Figure::Voltages)?;
-        both(dir, "energy", (1000, 1050), run, Figure::Energy)?;
+        both(dir, "energy", (1000, 1300), run, Figure::Energy)?;
         Ok(())
     })
 }

@@ -221,10 +221,30 @@ pub fn sweep(a: SweepCli) -> Result<(), Failure> {
         progress.ran,
         quoted_path(&sweep::results_path(&a.out))
     );
-    if !a.no_plots && progress.complete && shard == Shard::ALL {
-        sweep_plots::write(dir, &prep.spec).map_err(|e| Failure::Run(format!("{e:#}")))?;
+    if progress.complete && shard == Shard::ALL {
+        summary(dir, &prep.spec, !a.no_plots)?;
     }
     Ok(())
+}
+
+/// The summary of a finished sweep in `dir`: the plots (if `plots`) and report.html.
+fn summary(dir: &Path, spec: &SweepSpec, plots: bool) -> Result<(), Failure> {
+    let figure = if plots {
+        Some(sweep_plots::write(dir, spec).map_err(|e| Failure::Run(format!("{e:#}")))?)
+    } else {
+        None
+    };
+    let (header, rows) = sweep::read_results(dir).map_err(|e| Failure::Run(format!("{e}")))?;
+    let title = Path::new(&spec.file)
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| spec.file.clone());
+    crate::report_html::write_sweep(dir, &title, &header, &rows, figure).map_err(|e| {
+        Failure::Run(format!(
+            "writing {} failed: {e}",
+            quoted_path(&dir.join("report.html"))
+        ))
+    })
 }
 
 pub fn merge(dirs: &[PathBuf], out: &Path, force: bool, plots: bool) -> Result<(), Failure> {
@@ -232,9 +252,7 @@ pub fn merge(dirs: &[PathBuf], out: &Path, force: bool, plots: bool) -> Result<(
     let claim = crate::outdir::OutDir::claim(out, force, crate::outdir::Mode::Replace, &inputs)?;
     let staging = claim.staging()?;
     let spec = sweep::merge(dirs, staging.path()).map_err(failure)?;
-    if plots {
-        sweep_plots::write(staging.path(), &spec).map_err(|e| Failure::Run(format!("{e:#}")))?;
-    }
+    summary(staging.path(), &spec, plots)?;
     claim.place(staging)?;
     println!(
         "merged {} shards, {} runs -> {}",

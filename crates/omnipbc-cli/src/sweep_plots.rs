@@ -84,14 +84,11 @@ fn heatmap<DB: DrawingBackend>(
     };
     let (dx, dy) = (step(ax), step(ay));
     let (z0, z1) = finite_range(&z);
-    let mut chart = ChartBuilder::on(root)
-        .caption(
-            format!(
-                "{} over the grid ({z0:.3e} dark .. {z1:.3e} bright)",
-                SHOWN[0].1
-            ),
-            ("sans-serif", 20),
-        )
+    let (w, _) = root.dim_in_pixel();
+    let (map_area, bar_area) = root.split_horizontally(w - 170);
+    colour_bar(&bar_area, z0, z1, SHOWN[0].1)?;
+    let mut chart = ChartBuilder::on(&map_area)
+        .caption(format!("{} over the grid", SHOWN[0].1), ("sans-serif", 20))
         .margin(16)
         .x_label_area_size(45)
         .y_label_area_size(70)
@@ -100,9 +97,15 @@ fn heatmap<DB: DrawingBackend>(
             (ay.lo - 0.5 * dy)..(ay.hi + 0.5 * dy),
         )
         .map_err(err)?;
+    let (fx, fy) = (
+        crate::plots::tick_label(ax.hi - ax.lo),
+        crate::plots::tick_label(ay.hi - ay.lo),
+    );
     chart
         .configure_mesh()
         .disable_mesh()
+        .x_label_formatter(&fx)
+        .y_label_formatter(&fy)
         .x_desc(ax.key.as_str())
         .y_desc(ay.key.as_str())
         .label_style(("sans-serif", 15))
@@ -119,6 +122,44 @@ fn heatmap<DB: DrawingBackend>(
             Rectangle::new(
                 [(x - 0.5 * dx, y - 0.5 * dy), (x + 0.5 * dx, y + 0.5 * dy)],
                 color.filled(),
+            )
+        }))
+        .map_err(err)?;
+    Ok(())
+}
+
+/// The colour bar of the heat map: the ramp from `z0` (bottom) to `z1` (top), with its axis.
+fn colour_bar<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    z0: f64,
+    z1: f64,
+    label: &str,
+) -> Result<()> {
+    let mut chart = ChartBuilder::on(area)
+        .margin_top(50)
+        .margin_bottom(61)
+        .margin_right(10)
+        .y_label_area_size(100)
+        .build_cartesian_2d(0.0..1.0, z0..z1)
+        .map_err(err)?;
+    let fy = crate::plots::tick_label(z1 - z0);
+    chart
+        .configure_mesh()
+        .disable_mesh()
+        .disable_x_axis()
+        .y_desc(label)
+        .y_label_formatter(&fy)
+        .label_style(("sans-serif", 14))
+        .axis_desc_style(("sans-serif", 15))
+        .draw()
+        .map_err(err)?;
+    let n = 100;
+    chart
+        .draw_series((0..n).map(|k| {
+            let (a, b) = (k as f64 / n as f64, (k + 1) as f64 / n as f64);
+            Rectangle::new(
+                [(0.0, z0 + a * (z1 - z0)), (1.0, z0 + b * (z1 - z0))],
+                ramp(0.5 * (a + b)).filled(),
             )
         }))
         .map_err(err)?;
@@ -144,18 +185,20 @@ fn histograms<DB: DrawingBackend>(
         for x in &v {
             counts[(((x - lo) / w) as usize).min(bins - 1)] += 1;
         }
-        let top = counts.iter().copied().max().unwrap_or(1).max(1) as f64;
+        let top = counts.iter().copied().max().unwrap_or(1).max(1) as u32;
+        let fx = crate::plots::tick_label(hi - lo);
         let mut chart = ChartBuilder::on(area)
             .caption(format!("{label}: {} runs", v.len()), ("sans-serif", 20))
             .margin(12)
             .x_label_area_size(40)
             .y_label_area_size(60)
-            .build_cartesian_2d(lo..hi, 0.0..1.08 * top)
+            .build_cartesian_2d(lo..hi, 0u32..top + 1 + top / 12)
             .map_err(err)?;
         chart
             .configure_mesh()
             .x_desc(*label)
-            .y_desc("runs")
+            .y_desc("runs [count]")
+            .x_label_formatter(&fx)
             .label_style(("sans-serif", 14))
             .axis_desc_style(("sans-serif", 16))
             .light_line_style(RGBColor(235, 235, 235))
@@ -165,7 +208,7 @@ fn histograms<DB: DrawingBackend>(
         chart
             .draw_series(counts.iter().enumerate().map(|(i, n)| {
                 let x0 = lo + w * i as f64;
-                Rectangle::new([(x0, 0.0), (x0 + w, *n as f64)], c.mix(0.8).filled())
+                Rectangle::new([(x0, 0), (x0 + w, *n as u32)], c.mix(0.8).filled())
             }))
             .map_err(err)?;
     }
@@ -189,8 +232,8 @@ impl crate::plots::Drawing for Summary<'_> {
     }
 }
 
-/// Writes the summary plots of the finished sweep in `dir`.
-pub fn write(dir: &Path, spec: &SweepSpec) -> Result<()> {
+/// Writes the summary plots of the finished sweep in `dir`; returns the figure's name.
+pub fn write(dir: &Path, spec: &SweepSpec) -> Result<&'static str> {
     crate::plots::guarded("the sweep summary", || {
         register_font()?;
         let (header, rows) = sweep::read_results(dir).map_err(|e| anyhow::anyhow!("{e}"))?;
@@ -203,6 +246,7 @@ pub fn write(dir: &Path, spec: &SweepSpec) -> Result<()> {
             header: &header,
             rows: &rows,
         };
-        crate::plots::png_and_svg(dir, name, size, &fig)
+        crate::plots::png_and_svg(dir, name, size, &fig)?;
+        Ok(name)
     })
 }

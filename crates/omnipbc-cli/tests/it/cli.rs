@@ -115,9 +115,16 @@ fn every_example_scenario_runs_and_meets_the_contract() {
             "trajectory.png",
             "errors.png",
             "voltages.png",
+            "energy.png",
+            "pose.png",
+            "velocities.png",
             "trajectory.svg",
             "errors.svg",
             "voltages.svg",
+            "energy.svg",
+            "pose.svg",
+            "velocities.svg",
+            "report.html",
         ] {
             let len = std::fs::metadata(out.join(f)).map(|m| m.len()).unwrap_or(0);
             assert!(len > 100, "{}: {f} missing or empty", path.display());

@@ -36,6 +36,7 @@ fn compare_writes_the_table_and_plots() {
         "errors.svg",
         "voltages.png",
         "voltages.svg",
+        "report.html",
         "passivity/timeseries.csv",
         "computed-torque/metrics.json",
     ] {

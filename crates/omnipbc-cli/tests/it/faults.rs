@@ -40,7 +40,15 @@ fn assert_partial(dir: &Path, o: &std::process::Output, duration: f64) {
     let part = dir.join("out.partial");
     let mut files = listing(&part);
     files.sort();
-    assert_eq!(files, ["PARTIAL.txt", "metrics.json", "timeseries.csv"]);
+    assert_eq!(
+        files,
+        [
+            "PARTIAL.txt",
+            "metrics.json",
+            "report.html",
+            "timeseries.csv"
+        ]
+    );
     // The time in the message, in PARTIAL.txt, in metrics.json and on the last CSV row agree.
     let t_msg = number_after(&err, "the run failed at t = ");
     assert!(t_msg >= 0.0 && t_msg < duration, "{t_msg}");
@@ -221,7 +229,7 @@ fn force_replaces_a_non_empty_out_only_with_a_complete_run() {
     assert_eq!(listing(tmp.path()), ["out", "s.toml"]);
     assert_eq!(
         listing(&tmp.path().join("out")),
-        ["metrics.json", "timeseries.csv"]
+        ["metrics.json", "report.html", "timeseries.csv"]
     );
 }
 

@@ -4,6 +4,7 @@
 //! `tests/golden/`.
 
 mod analysis_cli;
+mod browser;
 mod cli;
 mod common;
 mod compare;
@@ -17,5 +18,6 @@ mod fuzz_dirs;
 mod golden;
 mod kinds_cli;
 mod limits;
+mod mcap;
 mod outdir;
 mod wheels_cli;

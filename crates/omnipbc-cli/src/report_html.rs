@@ -1,0 +1,537 @@
+//! `report.html`: one self-contained page per `run`, `compare` and `sweep` output (no network:
+//! the CSS and JavaScript are inlined from `assets/report.css` and `assets/report.js`, the data
+//! as one JSON object). A run's and a comparison's page animate the robot drawn to scale from
+//! its parameters over the desired and actual paths, with play/pause, a time slider and a
+//! speed, beside the metrics per window and the time plots with a cursor (docs/report.md).
+//!
+//! The data are decimated to what a screen shows: the animation keeps at most
+//! [`MAX_FRAMES`] rows of the CSV (every k-th row, the last always), the plots keep the
+//! minimum and maximum of each of [`PLOT_BUCKETS`] time buckets (peaks survive).
+
+use omnipbc_core::params::{ContactRadius, RobotParams};
+use omnipbc_sim::metrics::tracking_error;
+use omnipbc_sim::report::Run;
+use serde_json::{json, Value};
+use std::fmt::Write as _;
+use std::fs;
+use std::path::Path;
+
+/// The most animation frames (rows of the CSV) a report keeps.
+pub const MAX_FRAMES: usize = 1000;
+/// The time buckets of a plot line (each keeps its minimum and maximum).
+pub const PLOT_BUCKETS: usize = 400;
+
+const CSS: &str = include_str!("../assets/report.css");
+const JS: &str = include_str!("../assets/report.js");
+
+/// The angles of the three wheels in the body frame, rad: the columns of `B_0` of eq. (5) are
+/// the drive directions `(-sin a_i, cos a_i)` of wheels at `a = pi/6, 5 pi/6, 3 pi/2`.
+pub const WHEEL_ANGLES: [f64; 3] = [
+    std::f64::consts::PI / 6.0,
+    5.0 * std::f64::consts::PI / 6.0,
+    1.5 * std::f64::consts::PI,
+];
+
+/// `v` rounded to `decimals` places (non-finite values become JSON `null`).
+fn round(v: f64, decimals: i32) -> Value {
+    if !v.is_finite() {
+        return Value::Null;
+    }
+    let s = 10f64.powi(decimals);
+    json!((v * s).round() / s)
+}
+
+/// The rows the animation keeps: every k-th, and the last.
+pub fn frame_rows(n: usize) -> Vec<usize> {
+    if n == 0 {
+        return vec![];
+    }
+    let stride = n.div_ceil(MAX_FRAMES).max(1);
+    let mut rows: Vec<usize> = (0..n).step_by(stride).collect();
+    if rows.last() != Some(&(n - 1)) {
+        rows.push(n - 1);
+    }
+    rows
+}
+
+/// The minimum and maximum of `v` in each of `buckets` equal runs of rows, in row order:
+/// (row, value) pairs. A series shorter than twice the buckets is kept whole.
+pub fn min_max(v: &[f64], buckets: usize) -> Vec<(usize, f64)> {
+    if v.len() <= 2 * buckets {
+        return v.iter().copied().enumerate().collect();
+    }
+    let mut out = Vec::with_capacity(2 * buckets);
+    for b in 0..buckets {
+        let (lo, hi) = (b * v.len() / buckets, (b + 1) * v.len() / buckets);
+        let (mut kmin, mut kmax) = (lo, lo);
+        for k in lo..hi {
+            if v[k] < v[kmin] || !v[kmin].is_finite() {
+                kmin = k;
+            }
+            if v[k] > v[kmax] || !v[kmax].is_finite() {
+                kmax = k;
+            }
+        }
+        let (a, b) = if kmin <= kmax {
+            (kmin, kmax)
+        } else {
+            (kmax, kmin)
+        };
+        out.push((a, v[a]));
+        if b != a {
+            out.push((b, v[b]));
+        }
+    }
+    out
+}
+
+/// One plot line: its name, colour and decimated (t, value) points.
+fn line(name: &str, color: &str, t: &[f64], v: &[f64], decimals: i32) -> Value {
+    let pts = min_max(v, PLOT_BUCKETS);
+    json!({
+        "name": name,
+        "color": color,
+        "t": pts.iter().map(|(k, _)| round(t[*k], 4)).collect::<Vec<_>>(),
+        "v": pts.iter().map(|(_, y)| round(*y, decimals)).collect::<Vec<_>>(),
+    })
+}
+
+const PALETTE: [&str; 6] = [
+    "#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b",
+];
+const DESIRED: &str = "#aaaaaa";
+
+fn robot_json(robot: &RobotParams<f64>, voltage_limit: Option<f64>) -> Value {
+    let (inner, outer) = match robot.contact {
+        ContactRadius::Single(l) => (l, l),
+        ContactRadius::Dual { inner, outer } => (inner, outer),
+    };
+    json!({
+        "wheel_radius": robot.wheel_radius,
+        "contact_inner": inner,
+        "contact_outer": outer,
+        "wheel_angles": WHEEL_ANGLES,
+        "voltage_limit": voltage_limit,
+    })
+}
+
+/// The animated robot of one run: its frames (rows of timeseries.csv).
+fn track(name: &str, color: &str, run: &Run) -> Value {
+    let rec = &run.records;
+    let rows = frame_rows(rec.len());
+    let col = |f: &dyn Fn(usize) -> f64, d: i32| -> Vec<Value> {
+        rows.iter().map(|&k| round(f(k), d)).collect()
+    };
+    let odometry = matches!(
+        run.scenario.measurement,
+        omnipbc_sim::hardware::MeasurementSpec::Odometry { .. }
+    );
+    let radii = run.contact.as_ref().map(|c| {
+        (0..3)
+            .map(|i| col(&|k| c.radii[k][i], 5))
+            .collect::<Vec<_>>()
+    });
+    json!({
+        "name": name,
+        "color": color,
+        "row": rows,
+        "t": col(&|k| rec[k].t, 6),
+        "x": col(&|k| rec[k].q.x, 6),
+        "y": col(&|k| rec[k].q.y, 6),
+        "theta": col(&|k| rec[k].q.z, 6),
+        "x_d": col(&|k| rec[k].reference.q.x, 5),
+        "y_d": col(&|k| rec[k].reference.q.y, 5),
+        "x_hat": odometry.then(|| col(&|k| rec[k].measurement.q.x, 5)),
+        "y_hat": odometry.then(|| col(&|k| rec[k].measurement.q.y, 5)),
+        "u": (0..3).map(|i| col(&|k| rec[k].u[i], 3)).collect::<Vec<_>>(),
+        "L": radii,
+        "complete": run.failure.is_none(),
+    })
+}
+
+fn esc(s: &str) -> String {
+    s.replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;")
+        .replace('"', "&quot;")
+}
+
+/// A table: header cells and rows of cells (already text), escaped here.
+fn table(head: &[&str], rows: &[Vec<String>]) -> String {
+    let mut h = String::from("<table><thead><tr>");
+    for c in head {
+        let _ = write!(h, "<th>{}</th>", esc(c));
+    }
+    h.push_str("</tr></thead><tbody>");
+    for r in rows {
+        h.push_str("<tr>");
+        for c in r {
+            let _ = write!(h, "<td>{}</td>", esc(c));
+        }
+        h.push_str("</tr>");
+    }
+    h.push_str("</tbody></table>");
+    h
+}
+
+fn num(v: Option<&Value>, scale: f64, decimals: usize) -> String {
+    match v.and_then(Value::as_f64) {
+        Some(x) => format!("{:.*}", decimals, x * scale),
+        None => "-".into(),
+    }
+}
+
+const METRIC_HEAD: [&str; 9] = [
+    "window [s]",
+    "max |e_xy| [mm]",
+    "RMS |e_xy| [mm]",
+    "max |e_theta| [mrad]",
+    "RMS e_theta [mrad]",
+    "final |e_xy| [mm]",
+    "final |e_theta| [mrad]",
+    "max |u| [V]",
+    "samples",
+];
+
+/// One row of the metrics table from a metrics.json object (the whole run or a window).
+fn metric_row(label: String, m: &Value) -> Vec<String> {
+    let g = |k: &str| m.get(k);
+    vec![
+        label,
+        num(g("max_translation_error_m"), 1e3, 3),
+        num(g("rms_translation_error_m"), 1e3, 3),
+        num(g("max_heading_error_rad"), 1e3, 3),
+        num(g("rms_heading_error_rad"), 1e3, 3),
+        num(g("final_translation_error_m"), 1e3, 3),
+        num(g("final_heading_error_rad"), 1e3, 3),
+        num(g("max_abs_voltage_v"), 1.0, 2),
+        g("samples").map(|v| v.to_string()).unwrap_or_default(),
+    ]
+}
+
+fn metrics_rows(run: &Run) -> Vec<Vec<String>> {
+    let m = serde_json::to_value(run.metrics()).unwrap_or(Value::Null);
+    let mut rows = vec![metric_row(
+        format!("whole run 0 .. {}", run.scenario.duration),
+        &m,
+    )];
+    if let Some(ws) = m.get("windows").and_then(Value::as_array) {
+        for w in ws {
+            let label = format!(
+                "{} .. {}",
+                num(w.get("start"), 1.0, 2),
+                num(w.get("end"), 1.0, 2)
+            );
+            rows.push(metric_row(label, w));
+        }
+    }
+    rows
+}
+
+/// The time plots of one run.
+fn run_plots(run: &Run) -> Vec<Value> {
+    let rec = &run.records;
+    let t: Vec<f64> = rec.iter().map(|r| r.t).collect();
+    let e: Vec<_> = rec.iter().map(tracking_error).collect();
+    let s = |f: &dyn Fn(usize) -> f64| -> Vec<f64> { (0..rec.len()).map(f).collect() };
+    let mut plots = vec![
+        json!({"title": "Tracking error e = q - q_d", "unit": "mm (e_theta: mrad)", "lines": [
+            line("e_x [mm]", PALETTE[0], &t, &s(&|k| 1e3 * e[k].x), 4),
+            line("e_y [mm]", PALETTE[1], &t, &s(&|k| 1e3 * e[k].y), 4),
+            line("e_theta [mrad]", PALETTE[2], &t, &s(&|k| 1e3 * e[k].z), 4),
+        ]}),
+        json!({"title": "Motor voltages (applied)", "unit": "V", "lines": (0..3).map(|i|
+            line(&format!("u{}", i + 1), PALETTE[i], &t, &s(&|k| rec[k].u[i]), 3)).collect::<Vec<_>>()}),
+        json!({"title": "Velocity: desired and actual (Fig. 6)", "unit": "m/s (theta': rad/s)", "lines": [
+            line("x_d'", DESIRED, &t, &s(&|k| rec[k].reference.q_dot.x), 4),
+            line("x'", PALETTE[0], &t, &s(&|k| rec[k].q_dot.x), 4),
+            line("y_d'", DESIRED, &t, &s(&|k| rec[k].reference.q_dot.y), 4),
+            line("y'", PALETTE[1], &t, &s(&|k| rec[k].q_dot.y), 4),
+            line("theta_d'", DESIRED, &t, &s(&|k| rec[k].reference.q_dot.z), 4),
+            line("theta'", PALETTE[2], &t, &s(&|k| rec[k].q_dot.z), 4),
+        ]}),
+    ];
+    if let Some(c) = &run.contact {
+        plots.push(
+            json!({"title": "Contact radius of each wheel", "unit": "mm", "step": true,
+            "lines": (0..3).map(|i| line(&format!("L{}", i + 1), PALETTE[i], &t,
+                &s(&|k| 1e3 * c.radii[k][i]), 2)).collect::<Vec<_>>()}),
+        );
+    }
+    let v: Vec<f64> = run
+        .lyapunov
+        .iter()
+        .map(|l| if l.v > 0.0 { l.v.log10() } else { f64::NAN })
+        .collect();
+    if v.iter().any(|x| x.is_finite()) {
+        plots.push(
+            json!({"title": "Lyapunov function of eq. (12), log10 (V / 1 V m)", "unit": "log10 V",
+            "lines": [line("log10 V", PALETTE[0], &t, &v, 3)]}),
+        );
+    }
+    plots
+}
+
+fn page(title: &str, body: &str, data: &Value) -> String {
+    // `</` would end the script element early: JSON escapes it as `<\/`.
+    let data = data.to_string().replace("</", "<\\/");
+    format!(
+        "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">\
+<meta name=\"viewport\" content=\"width=device-width, initial-scale=1\">\
+<title>{}</title><style>{CSS}</style></head><body>\n{body}\n\
+<script id=\"data\" type=\"application/json\">{data}</script>\n<script>{JS}</script>\n</body></html>\n",
+        esc(title)
+    )
+}
+
+fn stage_html() -> &'static str {
+    r#"<section id="player"><svg id="stage" role="img" aria-label="the robot on its path"></svg>
+<div id="controls"><button id="play" type="button">Play</button>
+<input id="slider" type="range" min="0" max="0" value="0" step="1" aria-label="time">
+<span id="time">t = 0 s</span>
+<label>speed <select id="speed"><option value="0.25">0.25x</option><option value="0.5">0.5x</option>
+<option value="1" selected>1x</option><option value="2">2x</option><option value="4">4x</option><option value="10">10x</option></select></label></div>
+<div id="legend"></div><div id="bars"></div></section>
+<section id="plots"></section>"#
+}
+
+fn figures_html(names: &[&str]) -> String {
+    let links: Vec<String> = names
+        .iter()
+        .map(|n| format!("<a href=\"{n}.svg\">{n}</a>"))
+        .collect();
+    format!(
+        "<p class=\"files\">Static figures beside this file: {}.</p>",
+        links.join(", ")
+    )
+}
+
+/// Writes `dir/report.html` for one run.
+pub fn write_run(dir: &Path, run: &Run, plots: bool) -> std::io::Result<()> {
+    let s = &run.scenario;
+    let robot = s.true_robot.unwrap_or(s.robot);
+    let data = json!({
+        "kind": "run",
+        "title": s.name,
+        "robot": robot_json(&robot, s.voltage_limit),
+        "tracks": [track(&s.name, PALETTE[0], run)],
+        "plots": run_plots(run),
+    });
+    let mut body = format!(
+        "<h1>{}</h1><p class=\"sub\">omnipbc run: {} samples, {} s, controller {}{}</p>",
+        esc(&s.name),
+        run.records.len(),
+        s.duration,
+        run.scenario.controller.law.name(),
+        match &run.failure {
+            Some(f) => format!(", stopped early at t = {} s: {}", f.t, esc(&f.cause)),
+            None => String::new(),
+        }
+    );
+    body.push_str(stage_html());
+    body.push_str("<h2>Metrics per window</h2>");
+    body.push_str(&table(&METRIC_HEAD, &metrics_rows(run)));
+    if plots {
+        body.push_str(&figures_html(&[
+            "trajectory",
+            "pose",
+            "velocities",
+            "errors",
+            "voltages",
+            "energy",
+        ]));
+    }
+    fs::write(dir.join("report.html"), page(&s.name, &body, &data))
+}
+
+/// Writes `dir/report.html` for a comparison: every controller's robot on one stage.
+pub fn write_compare(
+    dir: &Path,
+    runs: &[Run],
+    rows: &[omnipbc_sim::compare::CompareRow],
+    plots: bool,
+) -> std::io::Result<()> {
+    let Some(first) = runs.first() else {
+        return Ok(());
+    };
+    let s = &first.scenario;
+    let robot = s.true_robot.unwrap_or(s.robot);
+    let tracks: Vec<Value> = runs
+        .iter()
+        .enumerate()
+        .map(|(i, r)| {
+            track(
+                r.scenario.controller.law.name(),
+                PALETTE[i % PALETTE.len()],
+                r,
+            )
+        })
+        .collect();
+    let per = |f: &dyn Fn(&Run, usize) -> f64, d: i32| -> Vec<Value> {
+        runs.iter()
+            .enumerate()
+            .map(|(i, r)| {
+                let t: Vec<f64> = r.records.iter().map(|x| x.t).collect();
+                let v: Vec<f64> = (0..r.records.len()).map(|k| f(r, k)).collect();
+                line(
+                    r.scenario.controller.law.name(),
+                    PALETTE[i % PALETTE.len()],
+                    &t,
+                    &v,
+                    d,
+                )
+            })
+            .collect()
+    };
+    let plots_json = vec![
+        json!({"title": "Translation error |e_xy|", "unit": "mm",
+            "lines": per(&|r, k| 1e3 * omnipbc_sim::compare::translation_error(&r.records[k]), 4)}),
+        json!({"title": "Heading error e_theta", "unit": "mrad",
+            "lines": per(&|r, k| 1e3 * tracking_error(&r.records[k]).z, 4)}),
+        json!({"title": "Wheel 1 voltage (applied)", "unit": "V",
+            "lines": per(&|r, k| r.records[k].u.x, 3)}),
+    ];
+    let data = json!({
+        "kind": "compare",
+        "title": s.name,
+        "robot": robot_json(&robot, s.voltage_limit),
+        "tracks": tracks,
+        "plots": plots_json,
+    });
+    let mut body = format!(
+        "<h1>{}: comparison</h1><p class=\"sub\">omnipbc compare: {} controllers on one stage</p>",
+        esc(&s.name),
+        runs.len()
+    );
+    body.push_str(stage_html());
+    body.push_str("<h2>Metrics per window</h2>");
+    let head = [
+        "controller",
+        "window [s]",
+        "max |e_xy| [mm]",
+        "RMS |e_xy| [mm]",
+        "max |e_theta| [mrad]",
+        "RMS e_theta [mrad]",
+        "max |u| [V]",
+        "effort [V^2 s]",
+        "ripple [V]",
+    ];
+    let cells: Vec<Vec<String>> = rows
+        .iter()
+        .map(|r| {
+            vec![
+                r.controller.to_string(),
+                format!("{:.2} .. {:.2}", r.start, r.end),
+                format!("{:.3}", 1e3 * r.max_translation_error_m),
+                format!("{:.3}", 1e3 * r.rms_translation_error_m),
+                format!("{:.3}", 1e3 * r.max_heading_error_rad),
+                format!("{:.3}", 1e3 * r.rms_heading_error_rad),
+                format!("{:.2}", r.max_abs_voltage_v),
+                format!("{:.1}", r.control_effort_v2s),
+                format!("{:.4}", r.voltage_ripple_v),
+            ]
+        })
+        .collect();
+    body.push_str(&table(&head, &cells));
+    if plots {
+        body.push_str(&figures_html(&["errors", "voltages"]));
+    }
+    fs::write(
+        dir.join("report.html"),
+        page(&format!("{}: comparison", s.name), &body, &data),
+    )
+}
+
+/// The most result rows a sweep's report lists (results.csv holds them all).
+pub const MAX_SWEEP_ROWS: usize = 2000;
+
+/// Writes `dir/report.html` for a finished sweep: its results as a table and the summary
+/// figure (inline SVG, when it was drawn).
+pub fn write_sweep(
+    dir: &Path,
+    title: &str,
+    header: &[String],
+    rows: &[Vec<f64>],
+    figure: Option<&str>,
+) -> std::io::Result<()> {
+    let mut body = format!(
+        "<h1>{}: sweep</h1><p class=\"sub\">omnipbc sweep: {} runs{}</p>",
+        esc(title),
+        rows.len(),
+        if rows.len() > MAX_SWEEP_ROWS {
+            format!(", the first {MAX_SWEEP_ROWS} listed (results.csv holds all)")
+        } else {
+            String::new()
+        }
+    );
+    if let Some(name) = figure {
+        let svg = fs::read_to_string(dir.join(format!("{name}.svg")))?;
+        // The SVG file's XML declaration is not valid inside HTML.
+        let start = svg.find("<svg").unwrap_or(0);
+        body.push_str("<div class=\"figure\">");
+        body.push_str(&svg[start..]);
+        body.push_str("</div>");
+    }
+    let head: Vec<&str> = header.iter().map(String::as_str).collect();
+    let cells: Vec<Vec<String>> = rows
+        .iter()
+        .take(MAX_SWEEP_ROWS)
+        .map(|r| r.iter().map(|v| format!("{v:.6}")).collect())
+        .collect();
+    body.push_str("<h2>Results</h2><div class=\"scroll\">");
+    body.push_str(&table(&head, &cells));
+    body.push_str("</div>");
+    let data = json!({"kind": "sweep", "title": title});
+    fs::write(
+        dir.join("report.html"),
+        page(&format!("{title}: sweep"), &body, &data),
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn frames_keep_first_and_last_rows_and_at_most_the_cap() {
+        for n in [1, 2, 999, 1000, 1001, 3001, 10_000] {
+            let r = frame_rows(n);
+            assert_eq!(r[0], 0);
+            assert_eq!(*r.last().unwrap(), n - 1);
+            assert!(r.len() <= MAX_FRAMES + 1, "{n}: {}", r.len());
+            assert!(r.windows(2).all(|w| w[0] < w[1]));
+        }
+    }
+
+    #[test]
+    fn min_max_decimation_keeps_every_peak() {
+        // A spike at an arbitrary row survives decimation; uniform striding would drop it.
+        let mut v: Vec<f64> = (0..10_000).map(|k| (k as f64 * 0.01).sin()).collect();
+        v[4321] = 7.0;
+        v[8765] = -9.0;
+        let d = min_max(&v, 100);
+        assert!(d.len() <= 200);
+        assert!(d.contains(&(4321, 7.0)));
+        assert!(d.contains(&(8765, -9.0)));
+        assert!(d.windows(2).all(|w| w[0].0 < w[1].0));
+    }
+
+    #[test]
+    fn wheel_angles_give_the_drive_directions_of_b0() {
+        // Columns of B_0 (eq. 5): (-1/2, sqrt3/2), (-1/2, -sqrt3/2), (1, 0).
+        let cols = [
+            (-0.5, 0.75f64.sqrt()),
+            (-0.5, -(0.75f64.sqrt())),
+            (1.0, 0.0),
+        ];
+        for (a, c) in WHEEL_ANGLES.iter().zip(cols) {
+            assert!((-a.sin() - c.0).abs() < 1e-12 && (a.cos() - c.1).abs() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn script_end_tags_in_names_are_escaped() {
+        let html = page("a</script>", "", &json!({"title": "</script><b>"}));
+        assert_eq!(html.matches("</script>").count(), 2, "{html}");
+    }
+}
