@@ -358,3 +358,47 @@ pub(crate) fn png_and_svg(
     }
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn lines_are_cut_at_reversals_only() {
+        // A straight run, a reversal at index 2 (down then up), a right angle at index 4.
+        let px = [(0, 0), (0, 10), (0, 20), (0, 5), (0, 0), (10, 0)];
+        let pieces = sharp_turn_pieces(&px);
+        assert_eq!(pieces, vec![0..3, 2..6]);
+        // Every point is drawn; consecutive pieces share their cut vertex.
+        assert_eq!(pieces.first().unwrap().start, 0);
+        assert_eq!(pieces.last().unwrap().end, px.len());
+    }
+
+    #[test]
+    fn flat_series_get_a_visible_axis() {
+        let (lo, hi) = range([1e-18, -1e-18, 0.0].into_iter());
+        assert_eq!((lo, hi), (-1.0, 1.0));
+        let (lo, hi) = range([5.0, 5.0].into_iter());
+        assert!((lo - 4.5).abs() < 1e-12 && (hi - 5.5).abs() < 1e-12);
+        let (lo, hi) = range([0.0, 10.0].into_iter());
+        assert!((lo + 0.6).abs() < 1e-12 && (hi - 10.6).abs() < 1e-12);
+    }
+
+    #[test]
+    fn tick_labels_have_no_negative_zero() {
+        let f = tick_label(2e-3);
+        assert_eq!(f(&-0.0), "0.0000");
+        assert_eq!(f(&-1e-7), "0.0000");
+        assert_eq!(f(&-0.0005), "-0.0005");
+        assert_eq!(tick_label(30.0)(&15.0), "15");
+    }
+
+    #[test]
+    fn robust_range_leaves_an_isolated_spike_off_scale() {
+        let mut v: Vec<f64> = (0..1000).map(|k| (k as f64 * 0.1).sin() * 0.1).collect();
+        v[0] = -4.0;
+        let ((lo, hi), outside) = robust_range(v.iter().copied(), 0.005);
+        assert!(lo > -0.2 && hi < 0.2, "{lo} {hi}");
+        assert_eq!(outside.map(|o| o.0), Some(-4.0));
+    }
+}

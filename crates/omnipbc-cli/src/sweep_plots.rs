@@ -54,7 +54,9 @@ fn finite_range(v: &[f64]) -> (f64, f64) {
     }
     if !lo.is_finite() {
         (0.0, 1.0)
-    } else if lo == hi {
+    } else if hi - lo <= 1e-9 * lo.abs().max(hi.abs()) {
+        // Equal up to round-off (a metric the swept key does not change): one bar in the
+        // middle of a visible range, not bars of width 1e-18.
         (
             lo - 0.5 * lo.abs().max(1e-12),
             hi + 0.5 * hi.abs().max(1e-12),

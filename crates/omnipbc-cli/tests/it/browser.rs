@@ -9,6 +9,8 @@
 //! (default: `chromium`, `chromium-browser` or `google-chrome` on PATH);
 //! `OMNIPBC_REPORT_SCREENSHOT=FILE` also saves the paper run's screenshot there.
 
+#![allow(clippy::unwrap_used)] // in tests a failed unwrap is a failed test
+
 use crate::common::{scenarios_dir, BIN};
 use base64::Engine as _;
 use serde_json::{json, Value};
@@ -295,7 +297,7 @@ fn csv(path: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
 }
 
 /// The CSV row at time `t` (the page shows CSV rows' times, rounded to 1e-6 s).
-fn row_at<'a>(rows: &'a [Vec<f64>], t: f64) -> &'a [f64] {
+fn row_at(rows: &[Vec<f64>], t: f64) -> &[f64] {
     rows.iter()
         .min_by(|a, b| (a[0] - t).abs().total_cmp(&(b[0] - t).abs()))
         .filter(|r| (r[0] - t).abs() < 2e-6)

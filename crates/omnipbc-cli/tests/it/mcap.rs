@@ -2,6 +2,8 @@
 //! and channels Foxglove needs, message counts derived from timeseries.csv and metrics.json,
 //! log times in order, and the `/tf` poses equal to the CSV's.
 
+#![allow(clippy::unwrap_used)] // in tests a failed unwrap is a failed test
+
 use crate::common::{scenarios_dir, BIN};
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -63,6 +65,8 @@ const EXPECTED: [(&str, &str); 8] = [
 
 struct Read {
     counts: BTreeMap<String, usize>,
+    /// The first message of each topic.
+    first: BTreeMap<String, serde_json::Value>,
     tf: Vec<(u64, serde_json::Value)>,
     logs: Vec<serde_json::Value>,
 }
@@ -100,6 +104,7 @@ fn read_back(path: &Path) -> Read {
         assert_eq!(doc["type"], "object");
     }
     let mut counts = BTreeMap::new();
+    let mut first = BTreeMap::new();
     let mut tf = Vec::new();
     let mut logs = Vec::new();
     let mut last_time = 0u64;
@@ -117,6 +122,7 @@ fn read_back(path: &Path) -> Read {
         assert_eq!(m.sequence, *seq + 1, "{topic}: sequence");
         *seq = m.sequence;
         let doc: serde_json::Value = serde_json::from_slice(&m.data).expect("JSON message");
+        first.entry(topic.clone()).or_insert_with(|| doc.clone());
         match topic.as_str() {
             "/tf" => tf.push((m.log_time, doc)),
             "/contact_switches" => logs.push(doc),
@@ -129,7 +135,12 @@ fn read_back(path: &Path) -> Read {
         summary.stats.expect("statistics").message_count,
         total as u64
     );
-    Read { counts, tf, logs }
+    Read {
+        counts,
+        first,
+        tf,
+        logs,
+    }
 }
 
 #[test]
@@ -183,6 +194,44 @@ fn paper_run_mcap_has_foxglove_schemas_and_the_csv_counts() {
             row[th]
         );
     }
+}
+
+#[test]
+fn the_shipped_foxglove_layout_plots_fields_the_file_has() {
+    let tmp = run("paper-circle");
+    let r = read_back(&tmp.path().join("out/run.mcap"));
+    let layout: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(
+            Path::new(env!("CARGO_MANIFEST_DIR")).join("../../docs/foxglove/omnipbc-layout.json"),
+        )
+        .unwrap(),
+    )
+    .unwrap();
+    let mut paths = 0;
+    for (id, panel) in layout["configById"].as_object().unwrap() {
+        for p in panel["paths"].as_array().into_iter().flatten() {
+            let value = p["value"].as_str().unwrap();
+            let (topic, field) = value.split_once('.').unwrap();
+            let msg = r
+                .first
+                .get(topic)
+                .unwrap_or_else(|| panic!("{id}: {value}: no topic {topic}"));
+            assert!(msg[field].is_number(), "{id}: {value}: no number {field}");
+            paths += 1;
+        }
+        if let Some(topic) = panel["topicToRender"].as_str() {
+            assert!(r.counts.contains_key(topic), "{id}: {topic}");
+        }
+        for topic in panel["topics"]
+            .as_object()
+            .into_iter()
+            .flatten()
+            .map(|t| t.0)
+        {
+            assert!(r.counts.contains_key(topic.as_str()), "{id}: {topic}");
+        }
+    }
+    assert!(paths >= 10, "{paths}");
 }
 
 #[test]
