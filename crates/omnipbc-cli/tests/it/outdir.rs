@@ -249,7 +249,7 @@ fn force_replaces_only_a_directory_omnipbc_wrote() {
     assert_eq!(exit(&o), Some(0), "{}", stderr(&o));
     assert_eq!(
         listing(&work.join("out")),
-        ["metrics.json", "timeseries.csv"]
+        ["metrics.json", "report.html", "timeseries.csv"]
     );
     assert_eq!(
         listing(&work),
@@ -334,7 +334,7 @@ fn a_file_written_into_dir_during_the_run_is_kept() {
     );
     assert_eq!(
         listing(&tmp.path().join(&kept)),
-        ["metrics.json", "timeseries.csv"]
+        ["metrics.json", "report.html", "timeseries.csv"]
     );
     assert_eq!(
         listing(tmp.path()),
