@@ -104,42 +104,56 @@ fn odometry(run: &Run) -> bool {
     )
 }
 
-/// x, y, theta desired and actual over time (and the odometry estimate the controller read,
-/// when the run has one): the signals of the paper's Figs. 3, 4, 9 and 10.
-fn pose<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, run: &Run) -> Result<()> {
+type Pick = fn(&omnipbc_sim::sim::Record) -> nalgebra::Vector3<f64>;
+
+/// A desired and an actual signal (and an estimate, when given), three components each.
+struct Signals {
+    /// The figure's word for them ("Pose", "Velocity").
+    caption: &'static str,
+    /// The components' names (also the legend stems).
+    names: [&'static str; 3],
+    /// The components' axis labels, with units.
+    units: [&'static str; 3],
+    desired: Pick,
+    actual: Pick,
+    estimate: Option<Pick>,
+}
+
+/// Three panels (x, y, theta components) of `sig` over time.
+fn desired_vs_actual<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    run: &Run,
+    sig: Signals,
+) -> Result<()> {
+    let Signals {
+        caption,
+        names,
+        units,
+        desired,
+        actual,
+        estimate,
+    } = sig;
     root.fill(&WHITE).map_err(err)?;
     let panels = root.split_evenly((3, 1));
     let rec = &run.records;
     let marks = window_marks(run);
-    let names = ["x", "y", "theta"];
-    let units = ["x [m]", "y [m]", "theta [rad]"];
     for i in 0..3 {
-        let mut s: Vec<Series<'_>> = vec![
-            (
-                ["x_d (desired)", "y_d (desired)", "theta_d (desired)"][i],
-                DESIRED,
-                rec.iter().map(|r| (r.t, r.reference.q[i])).collect(),
-            ),
-            (
-                ["x (actual)", "y (actual)", "theta (actual)"][i],
-                COLORS[0],
-                rec.iter().map(|r| (r.t, r.q[i])).collect(),
-            ),
+        let labels = [
+            format!("{} desired", names[i]),
+            format!("{} actual", names[i]),
+            format!("{} odometry", names[i]),
         ];
-        if odometry(run) {
-            s.push((
-                [
-                    "x_hat (odometry)",
-                    "y_hat (odometry)",
-                    "theta_hat (odometry)",
-                ][i],
-                COLORS[1],
-                rec.iter().map(|r| (r.t, r.measurement.q[i])).collect(),
-            ));
+        let pts = |f: Pick| -> Vec<(f64, f64)> { rec.iter().map(|r| (r.t, f(r)[i])).collect() };
+        let mut s: Vec<Series<'_>> = vec![
+            (&labels[0], DESIRED, pts(desired)),
+            (&labels[1], COLORS[0], pts(actual)),
+        ];
+        if let Some(f) = estimate {
+            s.push((&labels[2], COLORS[1], pts(f)));
         }
         line_panel(
             &panels[i],
-            &format!("{}: desired and actual", names[i]),
+            &format!("{caption} {}: desired and actual", names[i]),
             "t [s]",
             units[i],
             &s,
@@ -149,37 +163,38 @@ fn pose<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, run: &Run) -> Result<
     Ok(())
 }
 
+/// x, y, theta desired and actual over time (and the odometry estimate the controller read,
+/// when the run has one): the signals of the paper's Figs. 3, 4, 9 and 10.
+fn pose<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, run: &Run) -> Result<()> {
+    let estimate: Option<Pick> = odometry(run).then_some(|r| r.measurement.q);
+    desired_vs_actual(
+        root,
+        run,
+        Signals {
+            caption: "Pose",
+            names: ["x", "y", "theta"],
+            units: ["x [m]", "y [m]", "theta [rad]"],
+            desired: |r| r.reference.q,
+            actual: |r| r.q,
+            estimate,
+        },
+    )
+}
+
 /// x', y', theta' desired and actual over time: the paper's Fig. 6.
 fn velocities<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, run: &Run) -> Result<()> {
-    root.fill(&WHITE).map_err(err)?;
-    let panels = root.split_evenly((3, 1));
-    let rec = &run.records;
-    let marks = window_marks(run);
-    let names = ["x'", "y'", "theta'"];
-    let units = ["x' [m/s]", "y' [m/s]", "theta' [rad/s]"];
-    for i in 0..3 {
-        let s: Vec<Series<'_>> = vec![
-            (
-                ["x_d' (desired)", "y_d' (desired)", "theta_d' (desired)"][i],
-                DESIRED,
-                rec.iter().map(|r| (r.t, r.reference.q_dot[i])).collect(),
-            ),
-            (
-                ["x' (actual)", "y' (actual)", "theta' (actual)"][i],
-                COLORS[0],
-                rec.iter().map(|r| (r.t, r.q_dot[i])).collect(),
-            ),
-        ];
-        line_panel(
-            &panels[i],
-            &format!("Velocity {}: desired and actual", names[i]),
-            "t [s]",
-            units[i],
-            &s,
-            &marks,
-        )?;
-    }
-    Ok(())
+    desired_vs_actual(
+        root,
+        run,
+        Signals {
+            caption: "Velocity",
+            names: ["x'", "y'", "theta'"],
+            units: ["x' [m/s]", "y' [m/s]", "theta' [rad/s]"],
+            desired: |r| r.reference.q_dot,
+            actual: |r| r.q_dot,
+            estimate: None,
+        },
+    )
 }
 
 pub(crate) fn window_marks(run: &Run) -> Vec<f64> {

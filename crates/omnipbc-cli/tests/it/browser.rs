@@ -11,7 +11,7 @@
 
 #![allow(clippy::unwrap_used)] // in tests a failed unwrap is a failed test
 
-use crate::common::{scenarios_dir, BIN};
+use crate::common::{read_csv as csv, scenarios_dir, BIN};
 use base64::Engine as _;
 use serde_json::{json, Value};
 use std::io::{BufRead, BufReader, Read, Write};
@@ -278,22 +278,6 @@ fn slide(b: &mut Browser, k: usize) -> (f64, Vec<[f64; 3]>, Vec<f64>) {
         .map(|x| x.as_f64().unwrap())
         .collect();
     (v["t"].as_f64().unwrap(), poses, l)
-}
-
-/// The rows of a timeseries.csv: header and values.
-fn csv(path: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
-    let mut rd = csv::Reader::from_path(path).unwrap();
-    let head = rd.headers().unwrap().iter().map(String::from).collect();
-    let rows = rd
-        .records()
-        .map(|r| {
-            r.unwrap()
-                .iter()
-                .map(|v| v.parse().unwrap_or(f64::NAN))
-                .collect()
-        })
-        .collect();
-    (head, rows)
 }
 
 /// The CSV row at time `t` (the page shows CSV rows' times, rounded to 1e-6 s).

@@ -105,3 +105,24 @@ impl Rng {
         &v[self.below(v.len())]
     }
 }
+
+/// A timeseries.csv: its header and its rows as numbers (an empty cell is NaN).
+pub fn read_csv(path: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
+    let mut rd = csv::Reader::from_path(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let head = rd
+        .headers()
+        .expect("a header")
+        .iter()
+        .map(String::from)
+        .collect();
+    let rows = rd
+        .records()
+        .map(|r| {
+            r.expect("a row")
+                .iter()
+                .map(|v| v.parse().unwrap_or(f64::NAN))
+                .collect()
+        })
+        .collect();
+    (head, rows)
+}

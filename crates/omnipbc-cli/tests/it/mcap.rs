@@ -4,7 +4,7 @@
 
 #![allow(clippy::unwrap_used)] // in tests a failed unwrap is a failed test
 
-use crate::common::{scenarios_dir, BIN};
+use crate::common::{read_csv, scenarios_dir, BIN};
 use std::collections::BTreeMap;
 use std::path::Path;
 use std::process::Command;
@@ -16,17 +16,7 @@ struct Csv {
 
 impl Csv {
     fn read(path: &Path) -> Csv {
-        let mut rd = csv::Reader::from_path(path).expect("timeseries.csv");
-        let head = rd.headers().unwrap().iter().map(String::from).collect();
-        let rows = rd
-            .records()
-            .map(|r| {
-                r.unwrap()
-                    .iter()
-                    .map(|v| v.parse::<f64>().unwrap_or(f64::NAN))
-                    .collect()
-            })
-            .collect();
+        let (head, rows) = read_csv(path);
         Csv { head, rows }
     }
     fn col(&self, name: &str) -> usize {
