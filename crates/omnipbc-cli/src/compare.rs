@@ -238,7 +238,7 @@ fn overlay<DB: DrawingBackend>(
             &panels[0],
             "Translation error |e_xy|",
             "t [s]",
-            "[mm]",
+            "|e_xy| [mm]",
             &top,
             &marks,
         )?;
@@ -294,11 +294,12 @@ fn write_all(
         fs::create_dir(&sub).map_err(|e| format!("{}: {e}", sub.display()))?;
         write_files(&sub, run, summary, false)?;
     }
+    let runs: Vec<&Run> = done.iter().map(|(run, _)| run).collect();
     if plot {
-        let runs: Vec<&Run> = done.iter().map(|(run, _)| run).collect();
         write_plots(dir, &runs).map_err(|e| format!("{e:#}"))?;
     }
-    Ok(())
+    crate::report_html::write_compare(dir, &runs, &doc.rows, plot)
+        .map_err(|e| format!("report.html: {e}"))
 }
 
 pub fn compare(
