@@ -11,7 +11,7 @@ use anyhow::Result;
 use omnipbc_core::Model;
 use omnipbc_sim::compare::{self, CompareRow, GainSource, RIPPLE_CUTOFF_HZ};
 use omnipbc_sim::metrics::tracking_error;
-use omnipbc_sim::report::{self, Run};
+use omnipbc_sim::report::Run;
 use omnipbc_sim::scenario::{ControllerSpec, Descriptor, RawGains};
 use omnipbc_sim::sim::Record;
 use omnipbc_sim::text::quoted_path;
@@ -300,19 +300,13 @@ pub fn compare(
     let kinds = parse_controllers(controllers)?;
     let dir = OutDir::claim(out, force, crate::outdir::Mode::Replace, &[file])?;
     let model = scenario.model;
-    let windows = compare::windows(&scenario);
+    let (compared, rows) = compare::run_all(&scenario, &kinds);
     let mut runs = Vec::new();
     let mut gains = Vec::new();
-    let mut rows = Vec::new();
-    for k in &kinds {
-        let (spec, source) = compare::spec_for(&scenario, &model, k);
-        let run = report::run(&compare::with_controller(&scenario, spec));
-        gains.push(gains_doc(&spec, source, &model, &run));
-        rows.extend(compare::rows(&run, &windows));
-        runs.push(run);
+    for c in compared {
+        gains.push(gains_doc(&c.spec, c.source, &model, &c.run));
+        runs.push(c.run);
     }
-    // Rows grouped by window, then in the order of --controllers.
-    rows.sort_by(|a, b| a.start.total_cmp(&b.start).then(a.end.total_cmp(&b.end)));
     let doc = CompareDoc {
         scenario: &scenario.name,
         sample_time_s: scenario.controller.timing.sample_time(),

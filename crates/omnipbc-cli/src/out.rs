@@ -24,9 +24,10 @@ pub(crate) fn write_files(dir: &Path, run: &Run, plot: bool) -> Result<(), Strin
     run.write_timeseries(std::io::BufWriter::new(f))
         .map_err(|e| format!("{}: {e}", csv_path.display()))?;
     let json_path = dir.join("metrics.json");
-    let doc =
-        serde_json::to_string_pretty(&run.metrics()).map_err(|e| format!("metrics.json: {e}"))?;
-    fs::write(&json_path, doc + "\n").map_err(|e| format!("{}: {e}", json_path.display()))?;
+    let doc = run
+        .metrics_json()
+        .map_err(|e| format!("metrics.json: {e}"))?;
+    fs::write(&json_path, doc).map_err(|e| format!("{}: {e}", json_path.display()))?;
     if plot {
         if let Err(e) = run_plots::write_all(dir, run) {
             if run.failure.is_none() {

@@ -100,6 +100,37 @@ pub fn spec_for(
     }
 }
 
+/// One kind's run in a comparison.
+#[derive(Clone, Debug)]
+pub struct Compared {
+    /// The spec the kind ran with.
+    pub spec: ControllerSpec,
+    /// Where its gains come from.
+    pub source: GainSource,
+    /// The run.
+    pub run: Run,
+}
+
+/// Runs `s` under each of `kinds` (in parallel; the runs do not depend on one another) and
+/// builds the table: rows grouped by window (the whole run first, see [`windows`]), then in
+/// the order of `kinds`.
+pub fn run_all(s: &Scenario, kinds: &[&Descriptor]) -> (Vec<Compared>, Vec<CompareRow>) {
+    use rayon::prelude::*;
+    let runs: Vec<Compared> = kinds
+        .par_iter()
+        .map(|k| {
+            let (spec, source) = spec_for(s, &s.model, k);
+            let run = crate::report::run(&with_controller(s, spec));
+            Compared { spec, source, run }
+        })
+        .collect();
+    let windows = windows(s);
+    let mut table: Vec<CompareRow> = runs.iter().flat_map(|c| rows(&c.run, &windows)).collect();
+    // A stable sort: within a window, the order of `kinds`.
+    table.sort_by(|a, b| a.start.total_cmp(&b.start).then(a.end.total_cmp(&b.end)));
+    (runs, table)
+}
+
 /// The scenario with its controller replaced.
 pub fn with_controller(s: &Scenario, spec: ControllerSpec) -> Scenario {
     let mut out = s.clone();

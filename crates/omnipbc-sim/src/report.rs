@@ -322,11 +322,26 @@ impl Run {
         }
     }
 
-    /// Writes `timeseries.csv`: one row per record, the columns of [`COLUMNS`] in order.
-    pub fn write_timeseries(&self, w: impl Write) -> csv::Result<()> {
-        let mut out = csv::Writer::from_writer(w);
-        out.write_record(COLUMNS.iter().map(|(name, _)| *name))?;
-        let mut row: Vec<String> = Vec::with_capacity(COLUMNS.len());
+    /// `metrics.json` as the CLI writes it: [`Run::metrics`] as pretty-printed JSON and a
+    /// final newline.
+    pub fn metrics_json(&self) -> serde_json::Result<String> {
+        serde_json::to_string_pretty(&self.metrics()).map(|doc| doc + "\n")
+    }
+
+    /// Every column of [`COLUMNS`] over the run, in that order: `timeseries.csv` as numbers.
+    pub fn column_values(&self) -> Vec<Vec<f64>> {
+        let mut cols = vec![Vec::with_capacity(self.records.len()); COLUMNS.len()];
+        let Ok(()) = self.for_each_row(|view| {
+            for (col, (_, value)) in cols.iter_mut().zip(COLUMNS) {
+                col.push(value(view));
+            }
+            Ok::<(), std::convert::Infallible>(())
+        });
+        cols
+    }
+
+    /// Calls `f` with the view of every row, in order.
+    fn for_each_row<E>(&self, mut f: impl FnMut(&RowView<'_>) -> Result<(), E>) -> Result<(), E> {
         for (k, (r, l)) in self.records.iter().zip(&self.lyapunov).enumerate() {
             let view = RowView {
                 r,
@@ -338,10 +353,21 @@ impl Run {
                 },
                 state: r.controller_state.unwrap_or(Vector3::repeat(f64::NAN)),
             };
-            row.clear();
-            row.extend(COLUMNS.iter().map(|(_, value)| value(&view).to_string()));
-            out.write_record(&row)?;
+            f(&view)?;
         }
+        Ok(())
+    }
+
+    /// Writes `timeseries.csv`: one row per record, the columns of [`COLUMNS`] in order.
+    pub fn write_timeseries(&self, w: impl Write) -> csv::Result<()> {
+        let mut out = csv::Writer::from_writer(w);
+        out.write_record(COLUMNS.iter().map(|(name, _)| *name))?;
+        let mut row: Vec<String> = Vec::with_capacity(COLUMNS.len());
+        self.for_each_row(|view| {
+            row.clear();
+            row.extend(COLUMNS.iter().map(|(_, value)| value(view).to_string()));
+            out.write_record(&row)
+        })?;
         out.flush()?;
         Ok(())
     }
