@@ -130,13 +130,15 @@ def test_a_rust_panic_becomes_internal_error(in_worker_thread):
 
 def test_bad_sweep_arguments_are_errors():
     s = omnipbc.Scenario.from_toml(BASE)
-    with pytest.raises(ValueError, match="expected at least one"):
-        omnipbc.sweep(s)
-    with pytest.raises(omnipbc.ScenarioError, match="runs"):
-        omnipbc.sweep(s, sample={"robot.mass": (30.0, 36.0)})
-    with pytest.raises(ValueError, match="points"):
-        omnipbc.sweep(s, set={"robot.mass": (30.0, 36.0, 0)})
-    with pytest.raises(omnipbc.ScenarioError, match=r"robot\.mas\b.*sweep run 0"):
+    for kwargs, words in [
+        ({}, "expected at least one"),
+        ({"sample": {"robot.mass": (30.0, 36.0)}}, "no runs=N"),
+        ({"set": {"robot.mass": (30.0, 36.0, 2)}, "runs": 3}, "runs only with sample"),
+        ({"set": {"robot.mass": (30.0, 36.0, 0)}}, "points"),
+        ({"set": {"robot.mass": (36.0, 30.0, 2)}}, "lo <= hi"),
+    ]:
+        with pytest.raises(ValueError, match=words) as e:
+            omnipbc.sweep(s, **kwargs)
+        assert type(e.value) is ValueError, kwargs
+    with pytest.raises(omnipbc.ScenarioError, match=r"sweep run 0.*robot\.mas\b"):
         omnipbc.sweep(s, set={"robot.mas": (30.0, 36.0, 2)})
-    with pytest.raises(ValueError, match="lo <= hi"):
-        omnipbc.sweep(s, set={"robot.mass": (36.0, 30.0, 2)})

@@ -4,6 +4,7 @@ the GIL is released while a sweep runs."""
 from __future__ import annotations
 
 import threading
+import time
 
 import numpy as np
 import pytest
@@ -74,22 +75,40 @@ def test_to_pandas_has_every_column(base):
     assert list(df.columns) == sw.header and len(df) == 2
 
 
-def test_the_gil_is_released_while_a_sweep_runs(base):
-    """While the sweep runs in another thread, this thread keeps running Python: with the
-    GIL held the loop below could not run until the sweep returned."""
+def spin_while(call) -> "tuple[float, float]":
+    """Runs `call` in another thread while this one spins; returns the call's duration and
+    the longest time this thread went without running a Python line meanwhile."""
     done = threading.Event()
-    result = {}
+    took = []
 
     def work():
-        result["sw"] = omnipbc.sweep(base, set={"controller.kp[0]": (10, 30, 8)}, threads=1)
+        t0 = time.perf_counter()
+        call()
+        took.append(time.perf_counter() - t0)
         done.set()
 
     t = threading.Thread(target=work)
-    ticks = 0
+    last = time.perf_counter()
+    longest = 0.0
     t.start()
     while not done.is_set():
-        ticks += 1
-        done.wait(0.001)
+        now = time.perf_counter()
+        longest = max(longest, now - last)
+        last = now
     t.join()
-    assert result["sw"].runs == 8
-    assert ticks > 20, ticks
+    return took[0], longest
+
+
+def test_the_gil_is_released_while_a_sweep_runs(tmp_path):
+    """While the sweep's Rust code runs in another thread, this thread keeps running Python:
+    held, the GIL would stop it for the whole call (the sort below shows it does)."""
+    f = tmp_path / "s.toml"
+    f.write_text(short_text(duration=10.0))
+    spec, header, total = omnipbc._prepare(f, {"controller.kp[0]": (10, 30, 40)}, None, None, 1, None)
+    took, longest = spin_while(lambda: omnipbc._native.sweep_rows(spec, 0, total, 1))
+    assert took > 0.05, took
+    assert longest < 0.5 * took, (longest, took)
+    # The check itself: a C call that holds the GIL (sorting a long list) stops the loop.
+    data = np.random.default_rng(1).random(2_000_000).tolist()
+    took, longest = spin_while(lambda: sorted(data))
+    assert longest > 0.5 * took, (longest, took)

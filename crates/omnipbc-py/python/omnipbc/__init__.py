@@ -428,6 +428,16 @@ def _prepare(
 ) -> Tuple[str, List[str], int]:
     """Checks a sweep and validates every run's scenario: ``(spec_json, header, runs)``."""
     s = _scenario(scenario)
+    if set and sample:
+        raise ValueError("found both set and sample, expected one kind of sweep")
+    if not set and not sample:
+        raise ValueError("found neither set nor sample, expected at least one swept key")
+    if sample and runs is None:
+        raise ValueError("sample: found no runs=N, expected the number of Latin-hypercube runs")
+    if set and runs is not None:
+        raise ValueError(
+            "runs: found it with set, expected runs only with sample (a grid has N1 x N2 x .. runs)"
+        )
     grid = []
     for key, axis in (set or {}).items():
         if len(axis) != 3:
