@@ -20,6 +20,7 @@ use std::fs;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{Arc, Mutex};
 
 /// A validated scenario with the TOML text it was made from (which `with_values` patches and
 /// `to_toml` returns) and the name its errors give the file.
@@ -396,6 +397,29 @@ pub fn sweep_spec(
     })
 }
 
+/// The last sweep [`prepared`] built: its spec's JSON and the prepared sweep.
+type PreparedCache = Mutex<Option<(String, Arc<Prepared>)>>;
+static LAST_PREPARED: PreparedCache = Mutex::new(None);
+
+/// The sweep of `spec_json` (a [`SweepSpec`] as JSON), prepared (every run's scenario
+/// validated) once per process for consecutive calls with the same spec: a Dask worker
+/// running several chunks of one sweep validates its runs once, not once per chunk.
+pub fn prepared(spec_json: &str) -> Result<Arc<Prepared>, SweepError> {
+    let mut last = LAST_PREPARED.lock().unwrap_or_else(|p| p.into_inner());
+    if let Some((json, prep)) = last.as_ref() {
+        if json == spec_json {
+            return Ok(Arc::clone(prep));
+        }
+    }
+    let spec: SweepSpec = serde_json::from_str(spec_json).map_err(|e| SweepError::Key {
+        context: "the sweep's spec".into(),
+        message: format!("found text that is not a sweep spec ({e}), expected the JSON of one"),
+    })?;
+    let prep = Arc::new(Prepared::new(spec)?);
+    *last = Some((spec_json.to_string(), Arc::clone(&prep)));
+    Ok(prep)
+}
+
 /// The rows (CSV lines, as the CLI's `results.csv` holds them) of runs `start..stop`, in run
 /// order, on `threads` worker threads (`None`: rayon's default, as the CLI).
 pub fn sweep_rows(
@@ -546,6 +570,29 @@ mod tests {
         let e = guard(|| -> u8 { panic!("boom") }).expect_err("caught");
         assert!(e.contains("boom") && e.contains("internal error"), "{e}");
         assert_eq!(guard(|| 3), Ok(3));
+    }
+
+    #[test]
+    fn a_spec_is_prepared_once_for_consecutive_chunks() {
+        let src = short();
+        let prep = sweep_spec(
+            &src,
+            vec![("controller.kp[1]".into(), 10.0, 30.0, 3)],
+            vec![],
+            None,
+            1,
+            None,
+        )
+        .expect("valid");
+        let json = serde_json::to_string(&prep.spec).expect("json");
+        let a = prepared(&json).expect("valid");
+        let b = prepared(&json).expect("valid");
+        assert!(Arc::ptr_eq(&a, &b));
+        assert_eq!(
+            sweep_rows(&a, 0, 3, Some(1)).expect("runs"),
+            sweep_rows(&prep, 0, 3, Some(1)).expect("runs")
+        );
+        assert!(prepared("{}").is_err());
     }
 
     #[test]

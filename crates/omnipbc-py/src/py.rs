@@ -6,7 +6,7 @@
 use crate::glue::{self, RunOutput, SaveError, Source};
 use numpy::PyArray1;
 use omnipbc_sim::scenario::ScenarioError as SimScenarioError;
-use omnipbc_sim::sweep::{Prepared, SweepError, SweepSpec};
+use omnipbc_sim::sweep::SweepError;
 use pyo3::create_exception;
 use pyo3::exceptions::{PyFileExistsError, PyOSError, PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
@@ -268,11 +268,9 @@ fn sweep_rows(
                 "threads: found 0, expected at least 1 (or None: all cores)",
             ));
         }
-        let spec: SweepSpec = serde_json::from_str(&spec_json)
-            .map_err(|e| PyValueError::new_err(format!("not a sweep spec: {e}")))?;
         py.detach(|| {
             glue::guard(|| {
-                let prep = Prepared::new(spec)?;
+                let prep = glue::prepared(&spec_json)?;
                 glue::sweep_rows(&prep, start, stop, threads)
             })
         })
