@@ -4,12 +4,12 @@ The same simulation both ways: scenarios/paper-circle-nominal.toml, the paper's 
 (0.8 m, 30 s, heading ramp 0.32 rad/s from t = 10 s), the passivity law of eq. (11) with
 K_p = 20 I sampled every 10 ms with zero-order hold, on the nominal plant of eq. (5), from
 [0.8, 0, 0]. The SciPy script below writes eq. (5) and eq. (11) out from Table 1 itself
-(not from omnipbc) and integrates each 10 ms sample with `solve_ivp` (RK45); omnipbc
+(not from omnipbc) and integrates each 10 ms sample with `solve_ivp` (RK45, `--rtol`, default 1e-9); omnipbc
 integrates with RK4 at its 1 ms step. The script prints how far the two trajectories are
 apart (they agree to the integrators' accuracy) and the median wall time of each over
 `--repeat` runs, run alternately.
 
-    python crates/omnipbc-py/bench/scipy_vs_omnipbc.py [--repeat 7]
+    python crates/omnipbc-py/bench/scipy_vs_omnipbc.py [--repeat 7] [--rtol 1e-9]
 
 Not a test: a measurement (docs/python.md quotes it).
 """
@@ -86,7 +86,7 @@ def plant(_t, x, u):
     return np.concatenate([q_dot, q_ddot])
 
 
-def scipy_run() -> np.ndarray:
+def scipy_run(rtol: float = 1e-9, atol: float = 1e-12) -> np.ndarray:
     """The sampled-data loop: measure, compute u, hold it over the sample (solve_ivp)."""
     steps = round(DURATION / TS)
     x = np.array([0.8, 0.0, 0.0, 0.0, 0.0, 0.0])
@@ -97,7 +97,7 @@ def scipy_run() -> np.ndarray:
         if k == steps:
             break
         u = control(x[:3], x[3:], t)
-        sol = solve_ivp(plant, (t, t + TS), x, args=(u,), method="RK45", rtol=1e-9, atol=1e-12)
+        sol = solve_ivp(plant, (t, t + TS), x, args=(u,), method="RK45", rtol=rtol, atol=atol)
         x = sol.y[:, -1]
     return out
 
@@ -110,9 +110,11 @@ def omnipbc_run(scenario) -> np.ndarray:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=7)
+    ap.add_argument("--rtol", type=float, default=1e-9, help="solve_ivp's rtol (atol is 1e-3 of it)")
     args = ap.parse_args()
     scenario = omnipbc.Scenario.load(SCENARIO)
-    a, b = omnipbc_run(scenario), scipy_run()
+    tol = dict(rtol=args.rtol, atol=1e-3 * args.rtol)
+    a, b = omnipbc_run(scenario), scipy_run(**tol)
     diff = np.abs(a - b).max(axis=0)
     print(f"trajectories apart by at most x {diff[0]:.2e} m, y {diff[1]:.2e} m, theta {diff[2]:.2e} rad")
     t_o, t_s = [], []
@@ -121,12 +123,12 @@ def main() -> None:
         omnipbc_run(scenario)
         t_o.append(time.perf_counter() - t0)
         t0 = time.perf_counter()
-        scipy_run()
+        scipy_run(**tol)
         t_s.append(time.perf_counter() - t0)
     mo, ms = statistics.median(t_o), statistics.median(t_s)
     print(f"python {sys.version.split()[0]}, numpy {np.__version__}, scipy {__import__('scipy').__version__}, omnipbc {omnipbc.__version__}")
     print(f"omnipbc.run: median {mo * 1e3:.1f} ms of {args.repeat} (min {min(t_o) * 1e3:.1f}, max {max(t_o) * 1e3:.1f})")
-    print(f"SciPy solve_ivp: median {ms * 1e3:.0f} ms of {args.repeat} (min {min(t_s) * 1e3:.0f}, max {max(t_s) * 1e3:.0f})")
+    print(f"SciPy solve_ivp (rtol {args.rtol:g}): median {ms * 1e3:.0f} ms of {args.repeat} (min {min(t_s) * 1e3:.0f}, max {max(t_s) * 1e3:.0f})")
     print(f"ratio (SciPy / omnipbc): {ms / mo:.0f}x")
 
 
