@@ -4,21 +4,13 @@ use crate::out::load;
 use crate::Failure;
 use nalgebra::Vector3;
 use omnipbc_core::params::BackEmf;
-use omnipbc_core::{AxisPoles, Model, RobotParams};
+use omnipbc_core::{Model, RobotParams};
 use omnipbc_sim::analysis::{self, AxisDesign, Target, Verdict, AXES};
 use omnipbc_sim::checks;
+use omnipbc_sim::model_doc::pole_json;
 use omnipbc_sim::scenario::RawGains;
 use serde_json::{json, Value};
 use std::path::Path;
-
-fn pole_json(p: &AxisPoles<f64>) -> Value {
-    json!({
-        "slow": [p.slow.re, p.slow.im],
-        "fast": [p.fast.re, p.fast.im],
-        "damping_ratio": p.damping_ratio,
-        "natural_frequency_rad_s": p.natural_frequency,
-    })
-}
 
 fn fmt_pole(c: nalgebra::Complex<f64>) -> String {
     if c.im == 0.0 {
@@ -189,40 +181,18 @@ pub fn model(
         )
     });
     if as_json {
-        let mut doc = json!({
-            "scenario": s.name,
-            "beta0": model.beta0(),
-            "beta1": model.beta1(),
-            "beta2": model.beta2(),
-            "l0_m": model.l0(),
-            "back_emf_constant_v_s_per_rad": model.back_emf_constant(),
-            "M": [m.x, m.y, m.z],
-            "D": [d.x, d.y, d.z],
-            "c_coefficient": model.coriolis_coefficient(),
-            "det_b": model.input_determinant(),
-            "controller": name,
-            "gains": gains,
-            "kp": gains.kp,
-            "kd": gains.kd,
-            "damping_viscous_share": viscous_share,
-            "closed_loop_equation": equivalent.as_ref().ok().map(|eq| eq.equation),
-            "no_linear_equivalent": equivalent.as_ref().err().map(|e| e.reason),
-            "poles": poles.map(|p| json!({
-                "x": pole_json(&p[0]),
-                "y": pole_json(&p[1]),
-                "theta": pole_json(&p[2]),
-            })),
-            "settling_time_s": settling,
-            "sample_time_s": ts,
-            "sampled_spectral_radius": radius,
-            "skipped_checks": skipped
-                .iter()
-                .map(|k| json!({"key": k.key, "message": k.message}))
-                .collect::<Vec<_>>(),
-            "D_viscous": (d * (viscous_share)).iter().copied().collect::<Vec<_>>(),
-            "D_back_emf": (d * (1.0 - viscous_share)).iter().copied().collect::<Vec<_>>(),
-            "design": sheet.as_ref().map(|sheet| design_json(target, sheet)),
-        });
+        let mut doc = Value::Object(omnipbc_sim::model_doc::model_json(&s));
+        doc["damping_viscous_share"] = json!(viscous_share);
+        doc["skipped_checks"] = skipped
+            .iter()
+            .map(|k| json!({"key": k.key, "message": k.message}))
+            .collect();
+        doc["D_viscous"] = json!((d * (viscous_share)).iter().copied().collect::<Vec<_>>());
+        doc["D_back_emf"] = json!((d * (1.0 - viscous_share))
+            .iter()
+            .copied()
+            .collect::<Vec<_>>());
+        doc["design"] = json!(sheet.as_ref().map(|sheet| design_json(target, sheet)));
         if sheet.is_none() {
             doc["design_skipped"] = json!(design_skipped);
         }

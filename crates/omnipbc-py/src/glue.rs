@@ -12,7 +12,6 @@ use omnipbc_sim::compare;
 use omnipbc_sim::report::{self, Run};
 use omnipbc_sim::scenario::{Descriptor, Scenario, ScenarioError};
 use omnipbc_sim::sweep::{self, Axis, Prepared, Sampling, SweepError, SweepSpec};
-use omnipbc_sim::{analysis, checks};
 use rayon::prelude::*;
 use serde_json::{json, Value};
 use std::fmt;
@@ -245,57 +244,17 @@ pub fn save(dir: &Path, files: &[(&str, Vec<u8>)], overwrite: bool) -> Result<()
     Ok(())
 }
 
-/// The poles as `omnipbc model --json` writes them.
-fn pole_json(p: &omnipbc_core::AxisPoles<f64>) -> Value {
-    json!({
-        "slow": [p.slow.re, p.slow.im],
-        "fast": [p.fast.re, p.fast.im],
-        "damping_ratio": p.damping_ratio,
-        "natural_frequency_rad_s": p.natural_frequency,
-    })
-}
-
-/// The derived model of eq. (5) and the closed loop of the scenario's law, with the keys of
-/// `omnipbc model --json` (the parts listed in docs/python.md) and `B_inv`, `B(0)^-1`.
+/// The derived model of eq. (5) and the closed loop of the scenario's law: the keys of
+/// `omnipbc model --json` that [`omnipbc_sim::model_doc::model_json`] gives, and `B_inv`,
+/// `B(0)^-1` row by row.
 pub fn model(s: &Scenario) -> Value {
-    let model = s.model;
-    let law = s.controller.law;
-    let gains = law.spec().values(&model);
-    let equivalent = checks::linear_equivalent(s, &model);
-    let poles = equivalent.as_ref().ok().map(|eq| eq.poles());
-    let radius = match (&equivalent, s.controller.timing.period()) {
-        (Ok(eq), Some(period)) => Some(eq.sampled_spectral_radius(period)),
-        _ => None,
-    };
-    let m = model.mass_diag();
-    let d = model.damping_diag();
-    let b_inv = model.input_inverse(0.0);
-    json!({
-        "scenario": s.name,
-        "beta0": model.beta0(),
-        "beta1": model.beta1(),
-        "beta2": model.beta2(),
-        "l0_m": model.l0(),
-        "back_emf_constant_v_s_per_rad": model.back_emf_constant(),
-        "M": [m.x, m.y, m.z],
-        "D": [d.x, d.y, d.z],
-        "B_inv": (0..3).map(|i| [b_inv[(i, 0)], b_inv[(i, 1)], b_inv[(i, 2)]]).collect::<Vec<_>>(),
-        "c_coefficient": model.coriolis_coefficient(),
-        "det_b": model.input_determinant(),
-        "controller": law.name(),
-        "kp": gains.kp,
-        "kd": gains.kd,
-        "closed_loop_equation": equivalent.as_ref().ok().map(|eq| eq.equation),
-        "no_linear_equivalent": equivalent.as_ref().err().map(|e| e.reason),
-        "poles": poles.map(|p| json!({
-            "x": pole_json(&p[0]),
-            "y": pole_json(&p[1]),
-            "theta": pole_json(&p[2]),
-        })),
-        "settling_time_s": poles.map(|p| p.iter().map(analysis::settling_time).collect::<Vec<_>>()),
-        "sample_time_s": s.controller.timing.sample_time(),
-        "sampled_spectral_radius": radius,
-    })
+    let mut doc = omnipbc_sim::model_doc::model_json(s);
+    let b_inv = s.model.input_inverse(0.0);
+    let rows: Vec<[f64; 3]> = (0..3)
+        .map(|i| [b_inv[(i, 0)], b_inv[(i, 1)], b_inv[(i, 2)]])
+        .collect();
+    doc.insert("B_inv".into(), json!(rows));
+    Value::Object(doc)
 }
 
 /// The kinds to compare: known names, each once (the CLI's `--controllers` rules).
@@ -435,17 +394,7 @@ pub fn sweep_rows(
             .map(|i| prep.run_row(i))
             .collect::<Result<Vec<_>, _>>()
     };
-    match threads {
-        Some(n) => rayon::ThreadPoolBuilder::new()
-            .num_threads(n)
-            .build()
-            .map_err(|e| SweepError::Threads {
-                threads: n,
-                message: e.to_string(),
-            })?
-            .install(work),
-        None => work(),
-    }
+    sweep::with_threads(threads, work)?
 }
 
 /// Runs `f`, turning a panic into an error message: no panic crosses into Python.

@@ -10,6 +10,7 @@ pub mod compare;
 pub mod controllers;
 pub mod hardware;
 pub mod metrics;
+pub mod model_doc;
 pub mod noise;
 pub mod ode;
 pub mod odometry;

@@ -135,7 +135,41 @@ def _scenario(s: Union[Scenario, PathLike]) -> Scenario:
     raise TypeError(f"found {type(s).__name__}, expected an omnipbc.Scenario or a path")
 
 
-class Result(Mapping[str, np.ndarray]):
+def _need(module: str, what: str) -> Any:
+    """Imports an optional dependency, or says which call needs it."""
+    import importlib
+
+    try:
+        return importlib.import_module(module)
+    except ImportError as e:
+        raise ImportError(f"{what} needs {module}: pip install {module}") from e
+
+
+class _Columns(Mapping[str, np.ndarray]):
+    """A read-only mapping of named NumPy columns, convertible to DataFrames."""
+
+    _columns: Dict[str, np.ndarray]
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        return self._columns[name]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._columns)
+
+    def __len__(self) -> int:
+        return len(self._columns)
+
+    def to_pandas(self) -> "Any":
+        """The columns as a ``pandas.DataFrame`` (needs pandas)."""
+        pd = _need("pandas", f"{type(self).__name__}.to_pandas")
+        return pd.DataFrame(self._columns, copy=False)
+
+    def to_polars(self) -> "Any":
+        """The columns as a ``polars.DataFrame`` (needs polars)."""
+        return _need("polars", f"{type(self).__name__}.to_polars").DataFrame(self._columns)
+
+
+class Result(_Columns):
     """A run's results: every ``timeseries.csv`` column as a NumPy array, and the metrics.
 
     ``result.t``, ``result["e_x"]``, ``result.metrics["max_translation_error_m"]``. The
@@ -168,15 +202,6 @@ class Result(Mapping[str, np.ndarray]):
         """``{"t": ..., "cause": ...}`` for a partial run, else None."""
         return self.metrics.get("failure")
 
-    def __getitem__(self, name: str) -> np.ndarray:
-        return self._columns[name]
-
-    def __iter__(self) -> Iterator[str]:
-        return iter(self._columns)
-
-    def __len__(self) -> int:
-        return len(self._columns)
-
     def __getattr__(self, name: str) -> np.ndarray:
         columns = self.__dict__.get("_columns")
         if columns is not None and name in columns:
@@ -190,22 +215,6 @@ class Result(Mapping[str, np.ndarray]):
         n = len(self._columns["t"])
         state = "complete" if self.complete else f"partial, stopped at t = {self.failure['t']} s"
         return f"<omnipbc.Result {self.scenario.name!r}: {n} rows, {state}>"
-
-    def to_pandas(self) -> "Any":
-        """The columns as a ``pandas.DataFrame`` (needs pandas)."""
-        try:
-            import pandas as pd
-        except ImportError as e:
-            raise ImportError("Result.to_pandas needs pandas: pip install pandas") from e
-        return pd.DataFrame(self._columns, copy=False)
-
-    def to_polars(self) -> "Any":
-        """The columns as a ``polars.DataFrame`` (needs polars)."""
-        try:
-            import polars as pl
-        except ImportError as e:
-            raise ImportError("Result.to_polars needs polars: pip install polars") from e
-        return pl.DataFrame(self._columns)
 
     def timeseries_csv(self) -> str:
         """``timeseries.csv`` as text, byte for byte the command line's."""
@@ -310,11 +319,7 @@ class Comparison:
 
     def to_pandas(self) -> "Any":
         """The rows as a ``pandas.DataFrame`` (needs pandas)."""
-        try:
-            import pandas as pd
-        except ImportError as e:
-            raise ImportError("Comparison.to_pandas needs pandas: pip install pandas") from e
-        return pd.DataFrame(self.rows)
+        return _need("pandas", "Comparison.to_pandas").DataFrame(self.rows)
 
     def __repr__(self) -> str:
         return f"<omnipbc.Comparison of {', '.join(self.runs)}: {len(self.rows)} rows>"
@@ -344,7 +349,7 @@ def compare(
 _BOOL_COLUMNS = ("complete", "eq12_identity_holds", "passivity_inequality_holds")
 
 
-class SweepResult(Mapping[str, np.ndarray]):
+class SweepResult(_Columns):
     """A sweep's rows (those of ``omnipbc sweep``'s ``results.csv``) as NumPy columns.
 
     ``run`` (int64), ``seed`` (uint64), the swept keys, the metrics and per metrics window
@@ -384,15 +389,6 @@ class SweepResult(Mapping[str, np.ndarray]):
                 )
         self._columns = cols
 
-    def __getitem__(self, name: str) -> np.ndarray:
-        return self._columns[name]
-
-    def __iter__(self) -> Iterator[str]:
-        return iter(self._columns)
-
-    def __len__(self) -> int:
-        return len(self._columns)
-
     @property
     def runs(self) -> int:
         """The number of runs (rows)."""
@@ -401,14 +397,6 @@ class SweepResult(Mapping[str, np.ndarray]):
     def to_csv(self) -> str:
         """The rows as ``results.csv`` holds them (header and rows)."""
         return "\n".join([",".join(self.header), *self.rows]) + "\n"
-
-    def to_pandas(self) -> "Any":
-        """The columns as a ``pandas.DataFrame`` (needs pandas)."""
-        try:
-            import pandas as pd
-        except ImportError as e:
-            raise ImportError("SweepResult.to_pandas needs pandas: pip install pandas") from e
-        return pd.DataFrame(self._columns)
 
     def __repr__(self) -> str:
         return f"<omnipbc.SweepResult: {len(self.rows)} runs, {len(self.header)} columns>"

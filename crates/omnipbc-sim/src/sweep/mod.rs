@@ -190,6 +190,25 @@ pub struct Options<'a> {
     pub restart: bool,
 }
 
+/// Runs `work` on a pool of `threads` worker threads, or on rayon's global pool (all cores,
+/// or `RAYON_NUM_THREADS`) for `None`: how a sweep's runs are spread.
+pub fn with_threads<R: Send>(
+    threads: Option<usize>,
+    work: impl FnOnce() -> R + Send,
+) -> Result<R, SweepError> {
+    match threads {
+        Some(n) => Ok(rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .build()
+            .map_err(|e| SweepError::Threads {
+                threads: n,
+                message: e.to_string(),
+            })?
+            .install(work)),
+        None => Ok(work()),
+    }
+}
+
 /// Runs (or resumes) the shard of a sweep in `dir`.
 pub fn execute(prep: &Prepared, dir: &Path, opt: &Options<'_>) -> Result<Progress, SweepError> {
     let shard = opt.shard;
@@ -282,17 +301,7 @@ pub fn execute(prep: &Prepared, dir: &Path, opt: &Options<'_>) -> Result<Progres
             }
         })
     };
-    match opt.threads {
-        Some(n) => rayon::ThreadPoolBuilder::new()
-            .num_threads(n)
-            .build()
-            .map_err(|e| SweepError::Threads {
-                threads: n,
-                message: e.to_string(),
-            })?
-            .install(work),
-        None => work(),
-    }
+    with_threads(opt.threads, work)?;
     if let Some(e) = first_error.into_inner().unwrap_or_else(|p| p.into_inner()) {
         return Err(e);
     }
