@@ -11,6 +11,7 @@
 //! on theta for the paper's robot). docs/comparison.md justifies the choice.
 
 use crate::metrics::{tracking_error, ErrorMetrics};
+use crate::report::Run;
 use crate::scenario::kinds::{passivity, Descriptor, Kind, Matched, KINDS};
 use crate::scenario::{ControllerSpec, Scenario};
 use crate::sim::Record;
@@ -98,6 +99,44 @@ pub fn spec_for(
             GainSource::MatchedDefault,
         ),
     }
+}
+
+/// One kind's run in a comparison.
+#[derive(Clone, Debug)]
+pub struct Compared {
+    /// The spec the kind ran with.
+    pub spec: ControllerSpec,
+    /// Where its gains come from.
+    pub source: GainSource,
+    /// The run.
+    pub run: Run,
+    /// Its summary (`metrics.json`), from which its rows come.
+    pub summary: RunSummary,
+}
+
+/// Runs `s` under each of `kinds` (in parallel; the runs do not depend on one another) and
+/// builds the table: rows grouped by window (the whole run first, see [`rows`]), then in
+/// the order of `kinds`.
+pub fn run_all(s: &Scenario, kinds: &[&Descriptor]) -> (Vec<Compared>, Vec<CompareRow>) {
+    use rayon::prelude::*;
+    let runs: Vec<Compared> = kinds
+        .par_iter()
+        .map(|k| {
+            let (spec, source) = spec_for(s, &s.model, k);
+            let run = crate::report::run(&with_controller(s, spec));
+            let summary = run.metrics();
+            Compared {
+                spec,
+                source,
+                run,
+                summary,
+            }
+        })
+        .collect();
+    let mut table: Vec<CompareRow> = runs.iter().flat_map(|c| rows(&c.summary)).collect();
+    // A stable sort: within a window, the order of `kinds`.
+    table.sort_by(|a, b| a.start.total_cmp(&b.start).then(a.end.total_cmp(&b.end)));
+    (runs, table)
 }
 
 /// The scenario with its controller replaced.

@@ -224,3 +224,8 @@ impl Run {
 fn is_zero(v: &f64) -> bool {
     *v == 0.0
 }
+
+/// `metrics.json` as the CLI writes it: `summary` as pretty-printed JSON and a final newline.
+pub fn metrics_json(summary: &RunSummary) -> serde_json::Result<String> {
+    serde_json::to_string_pretty(summary).map(|doc| doc + "\n")
+}
