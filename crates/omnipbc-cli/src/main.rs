@@ -5,6 +5,7 @@ mod analyze_cmd;
 mod compare;
 mod energy_plot;
 mod export_c;
+mod identify_cmd;
 mod model_cmd;
 mod out;
 mod outdir;
@@ -117,6 +118,58 @@ enum Command {
         #[arg(long)]
         double: bool,
     },
+    /// Identify the model of eq. (5) (M11 = M22, D11 = D22, M33, D33) from a log (CSV: t,
+    /// u1..u3 and x, y, theta or phi1..phi3); write the estimates with 95 % intervals, the
+    /// held-out fit, a plot and the identified scenario into DIR (docs/identify.md).
+    Identify {
+        /// The log (CSV, SI units).
+        log: PathBuf,
+        /// The robot's scenario file (TOML): its [robot] supplies mass, wheel radius, contact
+        /// radii, torque constant, back-EMF, resistance, gear ratio and the voltage limit.
+        #[arg(long)]
+        robot: PathBuf,
+        /// The output directory (created; must not exist or be empty unless --force).
+        #[arg(long)]
+        out: PathBuf,
+        /// Replace an existing non-empty output directory (only an earlier omnipbc output).
+        #[arg(long)]
+        force: bool,
+        /// The fraction of the log, at its end, held out for validation.
+        #[arg(long, default_value_t = 0.3)]
+        holdout: f64,
+        /// The state-variable filter's bandwidth, rad/s (default: twice the robot file's
+        /// fastest pole D/M, at most half the Nyquist frequency).
+        #[arg(long)]
+        filter_bandwidth: Option<f64>,
+        /// Also estimate a Coulomb voltage kS per wheel (as SysId's kS).
+        #[arg(long)]
+        coulomb: bool,
+        /// Skip the plot.
+        #[arg(long)]
+        no_plots: bool,
+    },
+    /// Write an excitation experiment for the scenario's robot (ramps and steps per direction,
+    /// forwards and backwards, then a validation block) as a voltage sequence into DIR;
+    /// --simulate also writes the log the scenario's plant produces (docs/identify.md).
+    Excite {
+        /// The scenario file (TOML).
+        file: PathBuf,
+        /// The output directory (created; must not exist or be empty unless --force).
+        #[arg(long)]
+        out: PathBuf,
+        /// Replace an existing non-empty output directory (only an earlier omnipbc output).
+        #[arg(long)]
+        force: bool,
+        /// The largest wheel voltage as a fraction of the voltage limit.
+        #[arg(long, default_value_t = 0.5)]
+        amplitude: f64,
+        /// Seed of the validation block's random levels.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Simulate the experiment on the scenario's plant and write log.csv.
+        #[arg(long)]
+        simulate: bool,
+    },
 }
 
 /// A failure and the exit status it maps to.
@@ -173,6 +226,33 @@ fn main() -> ExitCode {
                 export_c::Precision::Float
             },
         ),
+        Command::Identify {
+            log,
+            robot,
+            out,
+            force,
+            holdout,
+            filter_bandwidth,
+            coulomb,
+            no_plots,
+        } => identify_cmd::identify(
+            &log,
+            &robot,
+            &out,
+            force,
+            holdout,
+            filter_bandwidth,
+            coulomb,
+            !no_plots,
+        ),
+        Command::Excite {
+            file,
+            out,
+            force,
+            amplitude,
+            seed,
+            simulate,
+        } => identify_cmd::excite(&file, &out, force, amplitude, seed, simulate),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -9,6 +9,7 @@ pub mod analysis;
 pub mod compare;
 pub mod controllers;
 pub mod hardware;
+pub mod identify;
 pub mod metrics;
 pub mod noise;
 pub mod ode;

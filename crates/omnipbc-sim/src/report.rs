@@ -54,6 +54,50 @@ pub fn sim_config(s: &Scenario) -> SimConfig {
 pub fn run(s: &Scenario) -> Run {
     let model = s.model;
     let mut controller = s.controller.build(model);
+    let (records, event_times, failure, stats, contact) = simulate_with(s, &mut controller);
+    let lyapunov = if let Some((kp, kd)) = s.controller.law.spec().eq12_gains() {
+        metrics::lyapunov_samples(&model, &Vector3::from(kp), &Vector3::from(kd), &records)
+    } else {
+        // Eq. (12) is not this law's Lyapunov function: NaN columns, no stability summary.
+        let nan = LyapunovSample {
+            v: f64::NAN,
+            rate_identity: f64::NAN,
+            rate_direct: f64::NAN,
+        };
+        vec![nan; records.len()]
+    };
+    let held = s.controller.timing.is_sampled();
+    let passivity = stability::passivity_samples(&s.plant_model, &records, held);
+    Run {
+        scenario: s.clone(),
+        model,
+        records,
+        lyapunov,
+        passivity,
+        event_times,
+        failure,
+        stats,
+        contact,
+    }
+}
+
+/// What [`simulate_with`] returns: the records, the contact-switch times, the failure, the
+/// work done and the contact log (wheels plant).
+pub type Simulated = (
+    Vec<Record>,
+    Vec<f64>,
+    Option<sim::Failure>,
+    Stats,
+    Option<ContactLog>,
+);
+
+/// Simulates the scenario's plant, sensor and actuator under `controller` instead of the
+/// scenario's own law (`omnipbc excite --simulate` plays a voltage sequence this way).
+pub fn simulate_with<C: omnipbc_core::Controller<f64>>(
+    s: &Scenario,
+    controller: &mut C,
+) -> Simulated {
+    let model = s.model;
     let mut sensor = NoisySensor::new(s.sensor);
     let q0 = match s.initial_pose {
         Some(p) => Vector3::from(p),
@@ -74,7 +118,7 @@ pub fn run(s: &Scenario) -> Run {
                 actuator: &mut actuator,
                 config: cfg,
             }
-            .run(&mut controller, &s.reference, &q0, &v0);
+            .run(&mut *controller, &s.reference, &q0, &v0);
             (
                 o.records,
                 o.events.iter().map(|e| e.t).collect(),
@@ -101,7 +145,7 @@ pub fn run(s: &Scenario) -> Run {
                 actuator: &mut actuator,
                 config: cfg,
             }
-            .run(&mut controller, &s.reference, &q0, &v0);
+            .run(&mut *controller, &s.reference, &q0, &v0);
             contact = Some(ContactLog::new(&plant, &q0, &v0, &o.records, &o.events));
             (
                 o.records,
@@ -115,30 +159,7 @@ pub fn run(s: &Scenario) -> Run {
             )
         }
     };
-    let lyapunov = if let Some((kp, kd)) = s.controller.law.spec().eq12_gains() {
-        metrics::lyapunov_samples(&model, &Vector3::from(kp), &Vector3::from(kd), &records)
-    } else {
-        // Eq. (12) is not this law's Lyapunov function: NaN columns, no stability summary.
-        let nan = LyapunovSample {
-            v: f64::NAN,
-            rate_identity: f64::NAN,
-            rate_direct: f64::NAN,
-        };
-        vec![nan; records.len()]
-    };
-    let held = s.controller.timing.is_sampled();
-    let passivity = stability::passivity_samples(&plant_model, &records, held);
-    Run {
-        scenario: s.clone(),
-        model,
-        records,
-        lyapunov,
-        passivity,
-        event_times,
-        failure,
-        stats,
-        contact,
-    }
+    (records, event_times, failure, stats, contact)
 }
 
 /// The JSON document `metrics.json`.

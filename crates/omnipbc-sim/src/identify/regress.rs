@@ -1,0 +1,182 @@
+//! Linear least squares with standard errors that allow for the filter's correlation.
+//!
+//! `y = X p + e`. The estimate is ordinary least squares (columns scaled to unit norm, solved
+//! by SVD). Two covariances are computed:
+//!
+//! - `white`: `s^2 (X^T X)^-1` with `s^2 = |e|^2 / (n - p)`, which assumes uncorrelated
+//!   equation errors of equal variance. On filtered signals the errors are the measurement
+//!   noise passed through the filter and are correlated over the filter's memory, so this
+//!   understates the uncertainty; it is reported for comparison only.
+//! - `hac` (used for the intervals): the Newey-West estimator
+//!   `(X^T X)^-1 S (X^T X)^-1`, `S = sum_l w_l sum_k (x_k e_k)(x_k-l e_k-l)^T` (both signs of
+//!   `l`) with Bartlett weights `w_l = 1 - |l| / (L + 1)` up to `L` lags, within each
+//!   contiguous series of rows. It assumes the errors are stationary within a series and
+//!   uncorrelated beyond `L` rows, which holds when `L` covers the filter's memory.
+
+use nalgebra::{DMatrix, DVector};
+
+/// One series of consecutive rows (lags are taken within a series only).
+#[derive(Clone, Debug, Default)]
+pub struct Series {
+    /// The regressor rows.
+    pub x: Vec<Vec<f64>>,
+    /// The regressand.
+    pub y: Vec<f64>,
+}
+
+/// A least-squares fit.
+#[derive(Clone, Debug)]
+pub struct Fit {
+    /// The estimates.
+    pub p: Vec<f64>,
+    /// Newey-West covariance.
+    pub cov: DMatrix<f64>,
+    /// `s^2 (X^T X)^-1`.
+    pub cov_white: DMatrix<f64>,
+    /// The condition number of X with unit-norm columns (inf when a column is zero).
+    pub condition: f64,
+    /// Rows used.
+    pub rows: usize,
+    /// The standard deviation of the residual.
+    pub residual_std: f64,
+}
+
+/// Fits `y = X p` over all series; `lags` is Newey-West's `L`. `None` with fewer rows than
+/// twice the parameters.
+pub fn fit(series: &[Series], n_params: usize, lags: usize) -> Option<Fit> {
+    let rows: usize = series.iter().map(|s| s.y.len()).sum();
+    if rows < 2 * n_params.max(1) {
+        return None;
+    }
+    let mut x = DMatrix::zeros(rows, n_params);
+    let mut y = DVector::zeros(rows);
+    let mut r = 0;
+    for s in series {
+        for (xr, yr) in s.x.iter().zip(&s.y) {
+            for j in 0..n_params {
+                x[(r, j)] = xr[j];
+            }
+            y[r] = *yr;
+            r += 1;
+        }
+    }
+    let norms: Vec<f64> = (0..n_params).map(|j| x.column(j).norm()).collect();
+    if norms.iter().any(|n| *n == 0.0 || !n.is_finite()) {
+        return Some(Fit {
+            p: vec![f64::NAN; n_params],
+            cov: DMatrix::from_element(n_params, n_params, f64::NAN),
+            cov_white: DMatrix::from_element(n_params, n_params, f64::NAN),
+            condition: f64::INFINITY,
+            rows,
+            residual_std: f64::NAN,
+        });
+    }
+    let mut xs = x.clone();
+    for j in 0..n_params {
+        xs.column_mut(j).scale_mut(1.0 / norms[j]);
+    }
+    let svd = xs.clone().svd(true, true);
+    let sv = &svd.singular_values;
+    let (smax, smin) = (sv.max(), sv.min());
+    let condition = if smin > 0.0 {
+        smax / smin
+    } else {
+        f64::INFINITY
+    };
+    let ps = svd.solve(&y, smax * 1e-14).ok()?;
+    let p: Vec<f64> = (0..n_params).map(|j| ps[j] / norms[j]).collect();
+    let e = &y - &x * DVector::from_vec(p.clone());
+    let dof = (rows - n_params) as f64;
+    let s2 = e.norm_squared() / dof;
+    let xtx = x.transpose() * &x;
+    let inv = xtx.try_inverse()?;
+    let cov_white = &inv * s2;
+    // Newey-West's S, series by series.
+    let mut s = DMatrix::zeros(n_params, n_params);
+    let mut start = 0;
+    for ser in series {
+        let n = ser.y.len();
+        let h: Vec<DVector<f64>> = (0..n)
+            .map(|k| {
+                DVector::from_iterator(n_params, (0..n_params).map(|j| x[(start + k, j)]))
+                    * e[start + k]
+            })
+            .collect();
+        for l in 0..=lags.min(n.saturating_sub(1)) {
+            let w = 1.0 - l as f64 / (lags as f64 + 1.0);
+            let mut g = DMatrix::zeros(n_params, n_params);
+            for k in l..n {
+                g += &h[k] * h[k - l].transpose();
+            }
+            if l == 0 {
+                s += g * w;
+            } else {
+                s += (&g + g.transpose()) * w;
+            }
+        }
+        start += n;
+    }
+    // Small-sample correction n / (n - p), as for the white covariance.
+    let cov = &inv * s * &inv * (rows as f64 / dof);
+    Some(Fit {
+        p,
+        cov,
+        cov_white,
+        condition,
+        rows,
+        residual_std: s2.sqrt(),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rng::Gaussian;
+
+    /// Known line, white noise: the estimate is close and both covariances agree with the
+    /// closed form `sigma^2 (X^T X)^-1`.
+    #[test]
+    fn a_line_is_recovered_with_the_closed_form_variance() {
+        let mut g = Gaussian::new(3);
+        let mut s = Series::default();
+        let n = 4000;
+        for k in 0..n {
+            let a = (k as f64 * 0.37).sin();
+            let b = (k as f64 * 0.011).cos();
+            s.x.push(vec![a, b]);
+            s.y.push(2.0 * a - 0.5 * b + 0.1 * g.sample());
+        }
+        let f = fit(&[s.clone()], 2, 5).expect("fit");
+        assert!(
+            (f.p[0] - 2.0).abs() < 0.02 && (f.p[1] + 0.5).abs() < 0.02,
+            "{:?}",
+            f.p
+        );
+        let sxx: f64 = s.x.iter().map(|r| r[0] * r[0]).sum();
+        let se_closed = 0.1 / sxx.sqrt();
+        let se_white = f.cov_white[(0, 0)].sqrt();
+        let se_hac = f.cov[(0, 0)].sqrt();
+        assert!(
+            (se_white / se_closed - 1.0).abs() < 0.1,
+            "{se_white} {se_closed}"
+        );
+        assert!(
+            (se_hac / se_closed - 1.0).abs() < 0.2,
+            "{se_hac} {se_closed}"
+        );
+        assert!(f.condition < 3.0);
+    }
+
+    /// Two equal columns: the condition number is infinite or huge.
+    #[test]
+    fn collinear_columns_show_in_the_condition_number() {
+        let mut s = Series::default();
+        for k in 0..100 {
+            let a = (k as f64).sin();
+            s.x.push(vec![a, 2.0 * a]);
+            s.y.push(a);
+        }
+        let f = fit(&[s], 2, 2).map_or(f64::INFINITY, |f| f.condition);
+        assert!(f > 1e12, "{f}");
+    }
+}
