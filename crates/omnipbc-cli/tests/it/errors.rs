@@ -4,7 +4,7 @@
 
 use crate::common;
 
-use common::{edit, listing, paper, run_file, run_text, stderr};
+use common::{edit, listing, paper, run_file, run_text, scenarios_dir, stderr};
 use std::path::Path;
 
 struct Case {
@@ -668,6 +668,36 @@ fn every_class_of_bad_input_exits_2_names_key_found_expected_and_writes_nothing(
         failures.push("out-is-file: the file was changed".into());
     }
 
+    // Bad logs for `omnipbc identify` (docs/identify.md): exit 2, the file, line and column,
+    // nothing written.
+    for c in log_cases() {
+        let tmp = tempfile::tempdir().expect("tempdir");
+        std::fs::write(tmp.path().join("log.csv"), &c.text).expect("write log");
+        let robot = scenarios_dir().join("paper-experiment.toml");
+        let o = std::process::Command::new(common::BIN)
+            .arg("identify")
+            .arg(tmp.path().join("log.csv"))
+            .arg("--robot")
+            .arg(&robot)
+            .arg("--out")
+            .arg(tmp.path().join("out"))
+            .output()
+            .expect("run omnipbc");
+        check(
+            c.id,
+            &o,
+            tmp.path(),
+            c.key,
+            c.found,
+            c.expected,
+            &mut failures,
+            &mut messages,
+        );
+        if listing(tmp.path()) != ["log.csv"] {
+            failures.push(format!("{}: left {:?}", c.id, listing(tmp.path())));
+        }
+    }
+
     // docs/errors.md shows exactly these messages, one row per case.
     let doc = documented();
     for (id, msg) in &messages {
@@ -693,4 +723,63 @@ fn every_class_of_bad_input_exits_2_names_key_found_expected_and_writes_nothing(
         failures.len(),
         failures.join("\n")
     );
+}
+
+/// A log of `n` rows at 10 ms: `u(k)` the voltages, the robot at rest at the origin.
+fn log_text(header: &str, n: usize, u: impl Fn(usize) -> [f64; 3]) -> String {
+    let mut s = format!("{header}\n");
+    for k in 0..n {
+        let u = u(k);
+        s.push_str(&format!(
+            "{},{},{},{},0,0,0\n",
+            k as f64 * 0.01,
+            u[0],
+            u[1],
+            u[2]
+        ));
+    }
+    s
+}
+
+/// The bad logs, each with what its message must name (docs/errors.md).
+fn log_cases() -> Vec<Case> {
+    let header = "t,u1,u2,u3,x,y,theta";
+    let good = log_text(header, 100, |k| [(k % 7) as f64, 0.0, 0.0]);
+    vec![
+        case(
+            "log-columns",
+            log_text("t,u1,u2,volt3,x,y,theta", 100, |_| [1.0; 3]),
+            "log.csv: header (line 1)",
+            "(missing u3)",
+            "the columns t, u1, u2, u3 and either x, y, theta or phi1, phi2, phi3",
+        ),
+        case(
+            "log-nan",
+            good.replacen("0.03,3,0,0", "0.03,3,NaN,0", 1),
+            "log.csv: line 5, column u2",
+            "found NaN",
+            "a finite number",
+        ),
+        case(
+            "log-unsorted",
+            good.replacen("0.03,3,", "0.01,3,", 1),
+            "log.csv: line 5, column t",
+            "found 0.01 after 0.02 (line 4)",
+            "strictly increasing time stamps",
+        ),
+        case(
+            "log-not-excited",
+            log_text(header, 100, |_| [0.0; 3]),
+            "log.csv: rows",
+            "no direction identifiable",
+            "a log that moves the robot",
+        ),
+        case(
+            "log-saturated",
+            log_text(header, 100, |_| [30.0, -30.0, 30.0]),
+            "log.csv: columns u1, u2, u3",
+            "every one of the 100 rows saturated",
+            "rows below the voltage limit",
+        ),
+    ]
 }

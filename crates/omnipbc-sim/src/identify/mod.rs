@@ -488,8 +488,9 @@ pub fn identify(
         let mut reason = None;
         if input_rms <= 1e-3 * u_scale.max(1e-300) {
             reason = Some(format!(
-                "not excited: the filtered input's RMS is {} V, below 1e-3 of the largest voltage in the log",
-                num(input_rms)
+                "not excited: its filtered input's RMS is {} V, the log's largest voltage {} V",
+                num(input_rms),
+                num(u_scale)
             ));
         }
         if reason.is_none() {

@@ -79,47 +79,136 @@ pub(crate) fn load(text: &str) -> Scenario {
     Scenario::parse(text, "robot.toml").expect("valid robot").0
 }
 
-#[test]
-fn explore() {
-    for (text, bw) in [
-        (paper_robot(500, 0.1, 1), 20.0),
-        (paper_robot(500, 0.1, 1), 44.0),
-        (small_robot(100, 0.3, 1), 7.0),
-    ] {
-        let s = load(&text);
-        let e = excite::design(&s, &Design::default());
-        let log = excite::simulate(&s, &e).expect("simulates");
-        let id = identify(
-            &log,
-            &s,
-            &text,
-            "log.csv",
-            &Options {
-                holdout: e.holdout,
-                bandwidth: Some(bw),
-                ..Options::default()
-            },
+/// The truth: eq. (5)'s coefficients of the robot the log was simulated from.
+fn truth(s: &Scenario) -> [f64; 4] {
+    let (md, dd) = (s.model.mass_diag(), s.model.damping_diag());
+    [md.x, dd.x, md.z, dd.z]
+}
+
+/// One simulated experiment identified: (estimate, standard error, white standard error) per
+/// parameter, and the held-out fit.
+fn run_once(text: &str) -> ([(f64, f64, f64); 4], [Option<f64>; 3], Scenario, String) {
+    let s = load(text);
+    let e = excite::design(&s, &Design::default());
+    let log = excite::simulate(&s, &e).expect("simulates");
+    let id = identify(&log, &s, text, "log.csv", &Options::default()).expect("identifies");
+    let est = core::array::from_fn(|j| {
+        let e = &id.estimates[j];
+        (
+            e.value.expect("identified"),
+            e.std_error.expect("identified"),
+            e.std_error_white.expect("identified"),
         )
-        .expect("identifies");
-        let md = s.model.mass_diag();
-        let dd = s.model.damping_diag();
-        let truth = [md.x, dd.x, md.z, dd.z];
-        eprintln!(
-            "duration {} bw {} lags {}",
-            e.duration, id.filter_bandwidth, id.lags
-        );
-        for (est, tr) in id.estimates.iter().zip(truth) {
-            let v = est.value.unwrap_or(f64::NAN);
-            let se = est.std_error.unwrap_or(f64::NAN);
-            eprintln!(
-                "{} {v:.6} truth {tr:.6} rel {:.2e} se {:.2e} z {:.2} sew {:.2e}",
-                est.name,
-                v / tr - 1.0,
-                se / tr,
-                (v - tr) / se,
-                est.std_error_white.unwrap_or(0.0) / tr
-            );
+    });
+    (est, id.fit_percent, s, id.scenario_toml)
+}
+
+/// A coarse encoder: 16 lines, no quadrature (the noise then dominates the estimator's own
+/// bias floor, see docs/identify.md), edge jitter 0.3 count.
+const COARSE: (u32, f64) = (16, 0.3);
+
+#[test]
+fn paper_and_small_robots_are_identified_within_their_intervals() {
+    for robot in [paper_robot, small_robot] {
+        for seed in 1..=2 {
+            let text = robot(COARSE.0, COARSE.1, seed);
+            let (est, fit, s, _) = run_once(&text);
+            for ((v, se, _), tr) in est.iter().zip(truth(&s)) {
+                // |z| < 4: a fixed-seed check of the scale of the intervals (coverage is
+                // measured over 100 seeds in `interval_coverage_over_100_seeds`).
+                assert!(
+                    ((v - tr) / se).abs() < 4.0,
+                    "{}: {v} vs {tr} (se {se})",
+                    s.name
+                );
+                assert!(((v - tr) / tr).abs() < 0.01, "{}: {v} vs {tr}", s.name);
+            }
+            for f in fit {
+                // The measured velocities are count differences: at 304 counts per wheel turn
+                // (small robot) their noise alone keeps the fit below 100 %.
+                assert!(f.expect("moves") > 90.0, "{}: fit {fit:?}", s.name);
+            }
         }
-        eprintln!("fit {:?} groups {:?}", id.fit_percent, id.groups);
     }
+}
+
+/// The identified scenario, run open loop on the validation voltages, follows the true robot:
+/// the largest pose difference over the whole experiment (35 s and 48 s) stays below 1 mm and
+/// 1 mrad (measured: 6 um and 17 urad for the paper robot, 0.12 mm and 0.27 mrad for the small one).
+#[test]
+fn the_identified_scenario_reproduces_the_true_trajectory() {
+    use super::excite::Playback;
+    for robot in [paper_robot, small_robot] {
+        let text = robot(COARSE.0, COARSE.1, 7);
+        let (_, _, truth_s, identified) = run_once(&text);
+        let id_s = load(&identified);
+        let e = excite::design(&truth_s, &Design::default());
+        let traj = |s: &Scenario| {
+            let mut sc = s.clone();
+            sc.duration = e.duration;
+            let mut play = Playback {
+                sample_time: e.sample_time,
+                u: e.u.clone(),
+            };
+            crate::report::simulate_with(&sc, &mut play).0
+        };
+        let (a, b) = (traj(&truth_s), traj(&id_s));
+        assert_eq!(a.len(), b.len());
+        let mut worst = (0.0f64, 0.0f64);
+        for (ra, rb) in a.iter().zip(&b) {
+            let d = ra.q - rb.q;
+            worst.0 = worst.0.max(d.xy().norm());
+            worst.1 = worst.1.max(d.z.abs());
+        }
+        eprintln!(
+            "{}: worst position {} m, heading {} rad",
+            truth_s.name, worst.0, worst.1
+        );
+        assert!(
+            worst.0 < 1e-3 && worst.1 < 1e-3,
+            "{}: {worst:?}",
+            truth_s.name
+        );
+    }
+}
+
+/// The coverage of the 95 % intervals over 100 encoder-noise seeds, for both robots, at the
+/// coarse encoder and at the paper's (500 lines, quadrature, 0.1 count jitter); the figures in
+/// docs/identify.md. Slow in a debug build:
+/// `cargo test --release -p omnipbc-sim --lib identify::tests::interval_coverage -- --ignored --nocapture`.
+#[test]
+#[ignore]
+fn interval_coverage_over_100_seeds() {
+    let names = ["M11", "D11", "M33", "D33"];
+    let mut failures = Vec::new();
+    for (encoder, must_hold) in [(COARSE, true), ((500, 0.1), false)] {
+        for robot in [paper_robot, small_robot] {
+            let seeds = 100;
+            let mut hits = [0usize; 4];
+            let mut hits_white = [0usize; 4];
+            let mut name = String::new();
+            for seed in 1..=seeds {
+                let text = robot(encoder.0, encoder.1, seed);
+                let (est, _, s, _) = run_once(&text);
+                name = s.name.clone();
+                for (j, ((v, se, sew), tr)) in est.iter().zip(truth(&s)).enumerate() {
+                    hits[j] += usize::from((v - tr).abs() <= 1.96 * se);
+                    hits_white[j] += usize::from((v - tr).abs() <= 1.96 * sew);
+                }
+            }
+            for j in 0..4 {
+                let c = hits[j] as f64 / seeds as f64;
+                eprintln!(
+                    "{name} encoder {encoder:?}: {} coverage {:.2} (white intervals {:.2})",
+                    names[j],
+                    c,
+                    hits_white[j] as f64 / seeds as f64
+                );
+                if must_hold && c < 0.9 {
+                    failures.push(format!("{name} {}: {c}", names[j]));
+                }
+            }
+        }
+    }
+    assert!(failures.is_empty(), "{failures:?}");
 }
