@@ -421,22 +421,91 @@ pub fn identify(
             k += 1;
         }
     }
-    let series = |axis: usize, f: &[[f64; 3]]| -> Vec<Series> {
-        runs.iter()
-            .map(|&(a, b)| {
-                let mut ser = Series::default();
-                for k in a..b {
-                    let mut row = vec![sf[axis][k][2], sf[axis][k][1]];
-                    if opts.coulomb {
-                        row.push(cf[axis][k][0]);
+    // Instruments (filtered outputs of the model simulated under the same voltages), once a
+    // first estimate exists: `inst[axis][k]`, `inst_c[axis][k]`.
+    type Filtered = Vec<Vec<[f64; 3]>>;
+    let series =
+        |axis: usize, f: &[[f64; 3]], inst: Option<&(Filtered, Filtered)>| -> Vec<Series> {
+            runs.iter()
+                .map(|&(a, b)| {
+                    let mut ser = Series::default();
+                    for k in a..b {
+                        let mut row = vec![sf[axis][k][2], sf[axis][k][1]];
+                        if opts.coulomb {
+                            row.push(cf[axis][k][0]);
+                        }
+                        ser.x.push(row);
+                        ser.y.push(f[k][0]);
+                        if let Some((zi, zc)) = inst {
+                            let mut z = vec![zi[axis][k][2], zi[axis][k][1]];
+                            if opts.coulomb {
+                                z.push(zc[axis][k][0]);
+                            }
+                            ser.z.push(z);
+                        }
                     }
-                    ser.x.push(row);
-                    ser.y.push(f[k][0]);
-                }
-                ser
+                    ser
+                })
+                .collect()
+        };
+    let trans_series =
+        |inst: Option<&(Filtered, Filtered)>| [series(0, &fx, inst), series(1, &fy, inst)].concat();
+    // The simulated model's filtered path and Coulomb column for the estimates `p`.
+    let instruments = |p: &[[f64; 3]; 2]| -> (Filtered, Filtered) {
+        let pos = |v: f64, prior: f64| if v.is_finite() && v > 0.0 { v } else { prior };
+        let body = BodyModel {
+            m: [pos(p[0][0], md.x), pos(p[0][0], md.y), pos(p[1][0], md.z)],
+            d: [pos(p[0][1], dd.x), pos(p[0][1], dd.y), pos(p[1][1], dd.z)],
+            c,
+            ks: [p[0][2].max(0.0), p[1][2].max(0.0)],
+            b0,
+        };
+        let v = body.simulate(t, &u, vbar[0], eps);
+        let mut path = vec![Vector3::zeros(); n];
+        for k in 1..n {
+            path[k] = path[k - 1] + Vector3::from(v[k - 1]) * (t[k] - t[k - 1]);
+        }
+        let vk = |k: usize| Vector3::from(v[k.min(n - 2)]);
+        let zi = (0..3)
+            .map(|i| chan(&|k| path[k][i], Hold::Linear))
+            .collect();
+        let zc = (0..3)
+            .map(|i| {
+                chan(
+                    &|k| {
+                        let w = b0.transpose() * vk(k);
+                        (b0 * Vector3::from_fn(|j, _| sgn(w[j], eps)))[i]
+                    },
+                    Hold::Zero,
+                )
             })
-            .collect()
+            .collect();
+        (zi, zc)
     };
+    // Least squares first, then three refinements with instruments from the last estimate.
+    let params = |fits: [Option<regress::Fit>; 2]| -> [[f64; 3]; 2] {
+        core::array::from_fn(|g| {
+            let f = &fits[g];
+            core::array::from_fn(|j| {
+                f.as_ref()
+                    .and_then(|f| f.p.get(j).copied())
+                    .unwrap_or(f64::NAN)
+            })
+        })
+    };
+    let mut p_now = params([
+        regress::fit(&trans_series(None), np, lags),
+        regress::fit(&series(2, &fz, None), np, lags),
+    ]);
+    let mut inst = None;
+    for _ in 0..3 {
+        let z = instruments(&p_now);
+        p_now = params([
+            regress::fit(&trans_series(Some(&z)), np, lags),
+            regress::fit(&series(2, &fz, Some(&z)), np, lags),
+        ]);
+        inst = Some(z);
+    }
     let rms = |f: &[&[[f64; 3]]]| -> f64 {
         let mut acc = 0.0;
         let mut cnt = 0usize;
@@ -467,7 +536,7 @@ pub fn identify(
     ); 2] = [
         (
             "translation",
-            [series(0, &fx), series(1, &fy)].concat(),
+            trans_series(inst.as_ref()),
             rms(&[&fx, &fy]),
             ["M11", "D11", "kS_translation"],
             ["V s^2/m", "V s/m", "V"],
@@ -475,7 +544,7 @@ pub fn identify(
         ),
         (
             "rotation",
-            series(2, &fz),
+            series(2, &fz, inst.as_ref()),
             rms(&[&fz]),
             ["M33", "D33", "kS_rotation"],
             ["V s^2/rad", "V s/rad", "V"],

@@ -1,7 +1,12 @@
 //! Linear least squares with standard errors that allow for the filter's correlation.
 //!
-//! `y = X p + e`. The estimate is ordinary least squares (columns scaled to unit norm, solved
-//! by SVD). Two covariances are computed:
+//! `y = X p + e`. Without instruments the estimate is ordinary least squares (columns scaled
+//! to unit norm, solved by SVD). With instruments `Z` (same shape as `X`, correlated with the
+//! noise-free regressors but not with the noise) it is the instrumental-variable estimate
+//! `p = (Z^T X)^-1 Z^T y`, which stays consistent when the regressors themselves carry noise
+//! (here: the filtered derivatives of a quantised position), where least squares is biased
+//! towards zero. Two covariances are computed (for IV with `Z^T X` in place of `X^T X` and
+//! `z_k e_k` in place of `x_k e_k`):
 //!
 //! - `white`: `s^2 (X^T X)^-1` with `s^2 = |e|^2 / (n - p)`, which assumes uncorrelated
 //!   equation errors of equal variance. On filtered signals the errors are the measurement
@@ -22,6 +27,8 @@ pub struct Series {
     pub x: Vec<Vec<f64>>,
     /// The regressand.
     pub y: Vec<f64>,
+    /// The instruments, one row per regressor row; empty for least squares.
+    pub z: Vec<Vec<f64>>,
 }
 
 /// A least-squares fit.
@@ -85,12 +92,39 @@ pub fn fit(series: &[Series], n_params: usize, lags: usize) -> Option<Fit> {
     };
     let ps = svd.solve(&y, smax * 1e-14).ok()?;
     let p: Vec<f64> = (0..n_params).map(|j| ps[j] / norms[j]).collect();
+    let iv = series
+        .iter()
+        .all(|s| s.z.len() == s.y.len() && !s.y.is_empty());
+    let zm = if iv {
+        let mut z = DMatrix::zeros(rows, n_params);
+        let mut r = 0;
+        for s in series {
+            for zr in &s.z {
+                for j in 0..n_params {
+                    z[(r, j)] = zr[j];
+                }
+                r += 1;
+            }
+        }
+        z
+    } else {
+        x.clone()
+    };
+    let p = if iv {
+        let a = zm.transpose() * &x;
+        let sol = a.clone().lu().solve(&(zm.transpose() * &y))?;
+        sol.iter().copied().collect()
+    } else {
+        p
+    };
     let e = &y - &x * DVector::from_vec(p.clone());
     let dof = (rows - n_params) as f64;
     let s2 = e.norm_squared() / dof;
-    let xtx = x.transpose() * &x;
-    let inv = xtx.try_inverse()?;
-    let cov_white = &inv * s2;
+    let a = zm.transpose() * &x;
+    let a_inv = a.try_inverse()?;
+    let ztz = zm.transpose() * &zm;
+    let cov_white = &a_inv * ztz * a_inv.transpose() * s2;
+    let x = zm;
     // Newey-West's S, series by series.
     let mut s = DMatrix::zeros(n_params, n_params);
     let mut start = 0;
@@ -117,7 +151,7 @@ pub fn fit(series: &[Series], n_params: usize, lags: usize) -> Option<Fit> {
         start += n;
     }
     // Small-sample correction n / (n - p), as for the white covariance.
-    let cov = &inv * s * &inv * (rows as f64 / dof);
+    let cov = &a_inv * s * a_inv.transpose() * (rows as f64 / dof);
     Some(Fit {
         p,
         cov,
