@@ -15,6 +15,7 @@ mod firmware;
 mod fuzz;
 mod fuzz_dirs;
 mod golden;
+mod identify_cli;
 mod kinds_cli;
 mod limits;
 mod outdir;

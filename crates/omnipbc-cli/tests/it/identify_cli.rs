@@ -1,0 +1,145 @@
+//! `omnipbc excite --simulate` then `omnipbc identify` on the paper's nominal robot: the
+//! estimates against the robot's own eq. (5) coefficients (from `Model`, not from the
+//! estimator), the files, the identified scenario loading in `model`, and an unexcited
+//! direction reported as not identifiable.
+
+use crate::common::{listing, scenarios_dir, BIN};
+use omnipbc_core::{Model, RobotParams};
+use std::process::Command;
+
+fn omnipbc(args: &[&std::ffi::OsStr]) -> std::process::Output {
+    Command::new(BIN).args(args).output().expect("run omnipbc")
+}
+
+#[test]
+fn a_simulated_log_is_identified_and_its_scenario_loads() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let robot = scenarios_dir().join("paper-circle-nominal.toml");
+    let ex = tmp.path().join("ex");
+    let o = omnipbc(&[
+        "excite".as_ref(),
+        robot.as_os_str(),
+        "--out".as_ref(),
+        ex.as_os_str(),
+        "--simulate".as_ref(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(
+        listing(&ex),
+        ["excitation.csv", "experiment.json", "log.csv"]
+    );
+    let id = tmp.path().join("id");
+    let o = omnipbc(&[
+        "identify".as_ref(),
+        ex.join("log.csv").as_os_str(),
+        "--robot".as_ref(),
+        robot.as_os_str(),
+        "--out".as_ref(),
+        id.as_os_str(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    for f in [
+        "identified.json",
+        "identified.toml",
+        "validation.csv",
+        "validation.png",
+    ] {
+        assert!(id.join(f).is_file(), "{f} missing: {:?}", listing(&id));
+    }
+    let doc: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(id.join("identified.json")).expect("json"))
+            .expect("valid JSON");
+    let model = Model::new(RobotParams::<f64>::paper()).expect("paper model");
+    let (md, dd) = (model.mass_diag(), model.damping_diag());
+    let truth = [("M11", md.x), ("D11", dd.x), ("M33", md.z), ("D33", dd.z)];
+    for (name, tr) in truth {
+        let e = doc["estimates"]
+            .as_array()
+            .expect("estimates")
+            .iter()
+            .find(|e| e["name"] == name)
+            .expect("estimate");
+        let v = e["value"].as_f64().expect("identified");
+        // A noise-free log of eq. (5): the estimator's own floor, well below 1e-4.
+        assert!(((v - tr) / tr).abs() < 1e-4, "{name}: {v} vs {tr}");
+    }
+    for f in doc["fit_percent"].as_array().expect("fit") {
+        assert!(f.as_f64().expect("moves") > 99.0, "{f}");
+    }
+    let o = omnipbc(&["model".as_ref(), id.join("identified.toml").as_os_str()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+}
+
+/// A log that only translates (the rotation's voltages sum to zero): rotation reported as not
+/// identifiable, translation identified, exit 0, the scenario keeping the file's inertia.
+#[test]
+fn an_unexcited_rotation_is_reported_not_identifiable() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let robot = scenarios_dir().join("paper-circle-nominal.toml");
+    let ex = tmp.path().join("ex");
+    let o = omnipbc(&[
+        "excite".as_ref(),
+        robot.as_os_str(),
+        "--out".as_ref(),
+        ex.as_os_str(),
+        "--simulate".as_ref(),
+    ]);
+    assert!(o.status.success());
+    // Keep only the x segments (ramps and steps of +x and -x): the first part of the log.
+    let log = std::fs::read_to_string(ex.join("log.csv")).expect("log");
+    let exp: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(ex.join("experiment.json")).expect("json"))
+            .expect("JSON");
+    let end_x = exp["segments"]
+        .as_array()
+        .expect("segments")
+        .iter()
+        .find(|s| s["name"] == "ramp +y")
+        .expect("the y ramp")["start"]
+        .as_f64()
+        .expect("start");
+    let kept: Vec<&str> = log
+        .lines()
+        .enumerate()
+        .filter(|(i, l)| {
+            *i == 0 || l.split(',').next().and_then(|t| t.parse::<f64>().ok()) < Some(end_x)
+        })
+        .map(|(_, l)| l)
+        .collect();
+    std::fs::write(tmp.path().join("x.csv"), kept.join("\n") + "\n").expect("write");
+    let id = tmp.path().join("id");
+    let o = omnipbc(&[
+        "identify".as_ref(),
+        tmp.path().join("x.csv").as_os_str(),
+        "--robot".as_ref(),
+        robot.as_os_str(),
+        "--out".as_ref(),
+        id.as_os_str(),
+        "--no-plots".as_ref(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let doc: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(id.join("identified.json")).expect("json"))
+            .expect("JSON");
+    let groups = doc["groups"].as_array().expect("groups");
+    assert_eq!(groups[0]["identifiable"], true);
+    assert_eq!(groups[1]["identifiable"], false);
+    assert!(groups[1]["reason"]
+        .as_str()
+        .expect("reason")
+        .starts_with("not excited"));
+    let m33 = doc["estimates"]
+        .as_array()
+        .expect("estimates")
+        .iter()
+        .find(|e| e["name"] == "M33")
+        .expect("M33");
+    assert!(m33["value"].is_null());
+    let iv = doc["table1"]
+        .as_array()
+        .expect("table1")
+        .iter()
+        .find(|d| d["key"] == "robot.inertia")
+        .expect("inertia");
+    assert_eq!(iv["in_scenario"].as_f64(), Some(1.35));
+}
