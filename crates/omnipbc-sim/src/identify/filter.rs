@@ -13,9 +13,12 @@
 //! `1 + (s h)^2 / 12 + (s h)^4 / 360 + ...` for a sample interval `h`: on the paper's robot
 //! (pole 44 1/s, h = 10 ms) it biased the inertia estimates by about 1 %. The filter's order 5
 //! gives `s^3 F` and `s^4 F` as well, and the outputs for a [`Hold::Linear`] signal are
-//! corrected by the inverse series, `F v = F v_lin - (h^2 / 12) s^2 F v_lin
-//! + (h^4 / 240) s^4 F v_lin` (and likewise for `s F` and `s^2 F`), with `h` the interval
-//! ending at the row.
+//! corrected by the inverse series (and likewise for `s F` and `s^2 F`), with `h` the interval
+//! ending at the row:
+//!
+//! ```text
+//! F v = F v_lin - (h^2 / 12) s^2 F v_lin + (h^4 / 240) s^4 F v_lin
+//! ```
 
 /// How a sampled signal is continued between samples.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

@@ -87,13 +87,7 @@ impl Log {
         let col = |name: &str| header.iter().position(|h| h == name);
         let has_all = |names: &[&str]| names.iter().all(|n| col(n).is_some());
         let expected_cols = "the columns t, u1, u2, u3 and either x, y, theta or phi1, phi2, phi3";
-        let motion_cols = if has_all(&POSE) {
-            POSE
-        } else if has_all(&ANGLES) {
-            ANGLES
-        } else {
-            ANGLES
-        };
+        let motion_cols = if has_all(&POSE) { POSE } else { ANGLES };
         let wanted: Vec<&str> = REQUIRED.iter().chain(motion_cols.iter()).copied().collect();
         let missing: Vec<&str> = REQUIRED
             .iter()

@@ -188,6 +188,17 @@ pub struct Identification {
     pub implied_contact_radius: Option<f64>,
 }
 
+/// A regression group before fitting: name, series, input RMS, parameter names and units,
+/// and the robot file's (M, D).
+type GroupSpec = (
+    &'static str,
+    Vec<Series>,
+    f64,
+    [&'static str; 3],
+    [&'static str; 3],
+    [f64; 2],
+);
+
 /// The body-frame path `s` (its derivative is `[V_x, V_y, theta']`) at each row.
 fn body_path(log: &Log, model: &Model<f64>) -> Vec<Vector3<f64>> {
     let mut s = vec![Vector3::zeros()];
@@ -526,14 +537,7 @@ pub fn identify(
 
     let mut groups = Vec::new();
     let mut estimates = Vec::new();
-    let specs: [(
-        &'static str,
-        Vec<Series>,
-        f64,
-        [&'static str; 3],
-        [&'static str; 3],
-        [f64; 2],
-    ); 2] = [
+    let specs: [GroupSpec; 2] = [
         (
             "translation",
             trans_series(inst.as_ref()),
@@ -565,19 +569,23 @@ pub fn identify(
         if reason.is_none() {
             match &fit {
                 None => reason = Some(format!("{} rows, too few", n_est)),
-                Some(f) if !(f.condition < 1e6) => {
+                Some(f) if f.condition.is_nan() || f.condition >= 1e6 => {
                     reason = Some(format!(
                         "collinear regressors: condition number {}",
                         num(f.condition)
                     ))
                 }
                 Some(f) => {
-                    for j in 0..2 {
+                    for (j, name) in names.iter().enumerate().take(2) {
                         let se = f.cov[(j, j)].sqrt();
-                        if !(se < 0.5 * f.p[j].abs()) || f.p[j] <= 0.0 {
+                        if se.is_nan()
+                            || se >= 0.5 * f.p[j].abs()
+                            || f.p[j].is_nan()
+                            || f.p[j] <= 0.0
+                        {
                             reason = Some(format!(
                                 "{} = {} with standard error {}: not resolved (positive, relative error below 50 % needed)",
-                                names[j],
+                                name,
                                 num(f.p[j]),
                                 num(se)
                             ));

@@ -79,8 +79,8 @@ pub fn fit(series: &[Series], n_params: usize, lags: usize) -> Option<Fit> {
         });
     }
     let mut xs = x.clone();
-    for j in 0..n_params {
-        xs.column_mut(j).scale_mut(1.0 / norms[j]);
+    for (j, norm) in norms.iter().enumerate() {
+        xs.column_mut(j).scale_mut(1.0 / norm);
     }
     let svd = xs.clone().svd(true, true);
     let sv = &svd.singular_values;

@@ -87,7 +87,9 @@ fn truth(s: &Scenario) -> [f64; 4] {
 
 /// One simulated experiment identified: (estimate, standard error, white standard error) per
 /// parameter, and the held-out fit.
-fn run_once(text: &str) -> ([(f64, f64, f64); 4], [Option<f64>; 3], Scenario, String) {
+type Once = ([(f64, f64, f64); 4], [Option<f64>; 3], Scenario, String);
+
+fn run_once(text: &str) -> Once {
     let s = load(text);
     let e = excite::design(&s, &Design::default());
     let log = excite::simulate(&s, &e).expect("simulates");
