@@ -11,11 +11,9 @@ fn omnipbc(args: &[&std::ffi::OsStr]) -> std::process::Output {
     Command::new(BIN).args(args).output().expect("run omnipbc")
 }
 
-#[test]
-fn a_simulated_log_is_identified_and_its_scenario_loads() {
-    let tmp = tempfile::tempdir().expect("tempdir");
-    let robot = scenarios_dir().join("paper-circle-nominal.toml");
-    let ex = tmp.path().join("ex");
+/// `omnipbc excite ROBOT --out DIR/ex --simulate`: the experiment's directory.
+fn simulated(dir: &std::path::Path, robot: &std::path::Path) -> std::path::PathBuf {
+    let ex = dir.join("ex");
     let o = omnipbc(&[
         "excite".as_ref(),
         robot.as_os_str(),
@@ -24,6 +22,14 @@ fn a_simulated_log_is_identified_and_its_scenario_loads() {
         "--simulate".as_ref(),
     ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    ex
+}
+
+#[test]
+fn a_simulated_log_is_identified_and_its_scenario_loads() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let robot = scenarios_dir().join("paper-circle-nominal.toml");
+    let ex = simulated(tmp.path(), &robot);
     assert_eq!(
         listing(&ex),
         ["excitation.csv", "experiment.json", "log.csv"]
@@ -76,15 +82,7 @@ fn a_simulated_log_is_identified_and_its_scenario_loads() {
 fn an_unexcited_rotation_is_reported_not_identifiable() {
     let tmp = tempfile::tempdir().expect("tempdir");
     let robot = scenarios_dir().join("paper-circle-nominal.toml");
-    let ex = tmp.path().join("ex");
-    let o = omnipbc(&[
-        "excite".as_ref(),
-        robot.as_os_str(),
-        "--out".as_ref(),
-        ex.as_os_str(),
-        "--simulate".as_ref(),
-    ]);
-    assert!(o.status.success());
+    let ex = simulated(tmp.path(), &robot);
     // Keep only the x segments (ramps and steps of +x and -x): the first part of the log.
     let log = std::fs::read_to_string(ex.join("log.csv")).expect("log");
     let exp: serde_json::Value =

@@ -5,74 +5,82 @@ use super::excite::{self, Design};
 use super::{identify, Options};
 use crate::scenario::Scenario;
 
-/// The paper's robot (Table 1) on the per-wheel plant with the contact radius at its mean
-/// (eq. 5 exactly), its pose from Euler odometry of quantised, jittered encoders.
+/// `text` without the table `[name]` (its header and keys, up to the next table).
+fn drop_table(text: &str, name: &str) -> String {
+    let mut skip = false;
+    let mut out = String::new();
+    for line in text.lines() {
+        if line.starts_with('[') {
+            skip = line.trim() == format!("[{name}]");
+        }
+        if !skip {
+            out.push_str(line);
+            out.push('\n');
+        }
+    }
+    out
+}
+
+/// `text` with each line whose key is in `keys` replaced by `key = value` (dropped when the
+/// value is empty).
+fn with_keys(text: &str, keys: &[(&str, String)]) -> String {
+    text.lines()
+        .filter_map(|l| {
+            let key = l.split(" =").next().unwrap_or("").trim();
+            match keys.iter().find(|(k, _)| *k == key) {
+                Some((_, v)) if v.is_empty() => None,
+                Some((k, v)) => Some(format!("{k} = {v}")),
+                None => Some(l.to_string()),
+            }
+        })
+        .collect::<Vec<_>>()
+        .join("\n")
+}
+
+/// The paper's robot (Table 1, `scenarios/paper-experiment.toml` without its friction,
+/// backlash and driver) on the per-wheel plant with the contact radius at its mean (eq. 5
+/// exactly), its pose from Euler odometry of quantised, jittered encoders.
 pub(crate) fn paper_robot(counts: u32, noise_counts: f64, seed: u64) -> String {
-    format!(
-        r#"name = "paper-robot"
-duration = 1.0
-
-[robot]
-mass = 33.0
-inertia = 1.35
-wheel_radius = 0.06
-contact_radius_inner = 0.147
-contact_radius_outer = 0.236
-
-[robot.motor]
-rotor_inertia = 3.15e-5
-viscous_friction = 1.04e-4
-torque_constant = 0.0292
-speed_constant = 328.0
-armature_resistance = 0.61
-gear_ratio = 185.7
-voltage_limit = 24.0
-
-[trajectory]
-kind = "hold"
-pose = [0.0, 0.0, 0.0]
-
-[controller]
-kind = "passivity"
-kp = [20.0, 20.0, 20.0]
-sample_time = 0.01
-
-[plant]
-model = "wheels"
-integrator = "rk4"
-step = 0.001
-
-[measurement]
-kind = "odometry"
-
-[measurement.encoder]
-counts_per_revolution = {counts}
-quadrature = true
-noise_counts = {noise_counts}
-seed = {seed}
-"#
+    let text = include_str!("../../../../scenarios/paper-experiment.toml");
+    let text = ["plant.friction", "plant.backlash", "driver"]
+        .iter()
+        .fold(text.to_string(), |t, name| drop_table(&t, name));
+    with_keys(
+        &text,
+        &[
+            ("name", "\"paper-robot\"".into()),
+            ("contact", "\"average\"".into()),
+            ("switch_angle", String::new()),
+            ("contact_phase", String::new()),
+            ("counts_per_revolution", counts.to_string()),
+            ("noise_counts", noise_counts.to_string()),
+            ("seed", seed.to_string()),
+        ],
     )
 }
 
 /// A robot far from the paper's: 4 kg, a 19:1 gear, 12 V, its inertia dominated by the body
 /// rather than the rotors (translation pole 7 1/s against the paper's 44 1/s).
 pub(crate) fn small_robot(counts: u32, noise_counts: f64, seed: u64) -> String {
-    paper_robot(counts, noise_counts, seed)
-        .replace("name = \"paper-robot\"", "name = \"small-robot\"")
-        .replace("mass = 33.0", "mass = 4.0")
-        .replace("inertia = 1.35", "inertia = 0.05")
-        .replace("wheel_radius = 0.06", "wheel_radius = 0.03")
-        .replace(
-            "contact_radius_inner = 0.147\ncontact_radius_outer = 0.236",
-            "contact_radius = 0.1",
-        )
-        .replace("rotor_inertia = 3.15e-5", "rotor_inertia = 1.0e-6")
-        .replace("viscous_friction = 1.04e-4", "viscous_friction = 1.0e-6")
-        .replace("torque_constant = 0.0292", "torque_constant = 0.01")
-        .replace("speed_constant = 328.0", "speed_constant = 900.0")
-        .replace("armature_resistance = 0.61", "armature_resistance = 2.0")
-        .replace("gear_ratio = 185.7", "gear_ratio = 19.0")
-        .replace("voltage_limit = 24.0", "voltage_limit = 12.0")
+    let keys: Vec<(&str, String)> = [
+        ("name", "\"small-robot\""),
+        ("mass", "4.0"),
+        ("inertia", "0.05"),
+        ("wheel_radius", "0.03"),
+        ("contact_radius_inner", "0.1"),
+        ("contact_radius_outer", "0.1"),
+        ("rotor_inertia", "1.0e-6"),
+        ("viscous_friction", "1.0e-6"),
+        ("torque_constant", "0.01"),
+        ("speed_constant", "900.0"),
+        ("armature_resistance", "2.0"),
+        ("gear_ratio", "19.0"),
+        ("voltage_limit", "12.0"),
+    ]
+    .iter()
+    .map(|(k, v)| (*k, v.to_string()))
+    .collect();
+    with_keys(&paper_robot(counts, noise_counts, seed), &keys)
 }
 
 pub(crate) fn load(text: &str) -> Scenario {
@@ -136,7 +144,7 @@ fn paper_and_small_robots_are_identified_within_their_intervals() {
 
 /// The identified scenario, run open loop on the validation voltages, follows the true robot:
 /// the largest pose difference over the whole experiment (35 s and 48 s) stays below 1 mm and
-/// 1 mrad (measured: 6 um and 17 urad for the paper robot, 0.12 mm and 0.27 mrad for the small one).
+/// 1 mrad (measured: 3.3 um and 11 urad for the paper robot, 0.12 mm and 0.26 mrad for the small one).
 #[test]
 fn the_identified_scenario_reproduces_the_true_trajectory() {
     use super::excite::Playback;
@@ -213,4 +221,111 @@ fn interval_coverage_over_100_seeds() {
         }
     }
     assert!(failures.is_empty(), "{failures:?}");
+}
+
+/// Wheel angles map to the body path through `v = B_0^T V`: a pure translation `d` along x
+/// turns the wheels by `[-d/2, -d/2, d] / r`, a rotation `a` each by `L_0 a / r`.
+#[test]
+fn wheel_angles_give_the_body_path() {
+    let s = load(&paper_robot(500, 0.0, 1));
+    let (r, l0) = (s.robot.wheel_radius, s.model.l0());
+    let (d, a) = (0.3, 0.7);
+    let log = super::log::Log {
+        t: vec![0.0, 1.0, 2.0],
+        u: vec![[0.0; 3]; 3],
+        motion: super::log::Motion::WheelAngles(vec![
+            [0.0; 3],
+            [-d / 2.0 / r, -d / 2.0 / r, d / r],
+            [
+                -d / 2.0 / r + l0 * a / r,
+                -d / 2.0 / r + l0 * a / r,
+                d / r + l0 * a / r,
+            ],
+        ]),
+        lines: vec![2, 3, 4],
+    };
+    let path = super::body_path(&log, &s.model);
+    assert!(
+        (path[1] - nalgebra::Vector3::new(d, 0.0, 0.0)).norm() < 1e-12,
+        "{}",
+        path[1]
+    );
+    assert!(
+        (path[2] - nalgebra::Vector3::new(d, 0.0, a)).norm() < 1e-12,
+        "{}",
+        path[2]
+    );
+}
+
+/// With Coulomb friction at the motor shafts (and no other unmodelled effect), `--coulomb`
+/// finds `kS = tau_c R_a / k_t` (the voltage the friction torque costs) and the damping of
+/// eq. (5) within 0.5 %; without the term the damping absorbs it.
+#[test]
+fn coulomb_friction_appears_as_k_s() {
+    let tau_c = 0.003;
+    let text = paper_robot(500, 0.1, 1)
+        + &format!("\n[plant.friction]\ncoulomb_torque = {tau_c}\nbreakaway_torque = {tau_c}\n");
+    let s = load(&text);
+    let e = excite::design(&s, &Design::default());
+    let log = excite::simulate(&s, &e).expect("simulates");
+    let ks_true = tau_c * s.robot.motor.armature_resistance / s.robot.motor.torque_constant;
+    let d_true = s.model.damping_diag().x;
+    let with = identify(
+        &log,
+        &s,
+        &text,
+        "log.csv",
+        &Options {
+            coulomb: true,
+            ..Options::default()
+        },
+    )
+    .expect("identifies");
+    let value = |id: &super::Identification, name: &str| {
+        id.estimates
+            .iter()
+            .find(|e| e.name == name)
+            .and_then(|e| e.value)
+            .expect("identified")
+    };
+    for name in ["kS_translation", "kS_rotation"] {
+        let ks = value(&with, name);
+        assert!((ks / ks_true - 1.0).abs() < 0.1, "{name} {ks} vs {ks_true}");
+    }
+    assert!((value(&with, "D11") / d_true - 1.0).abs() < 0.005);
+    let without = identify(&log, &s, &text, "log.csv", &Options::default()).expect("identifies");
+    assert!(
+        value(&without, "D11") > d_true * 1.005,
+        "{}",
+        value(&without, "D11")
+    );
+}
+
+/// Saturated rows (commands beyond the 24 V limit written over 21 rows of a good log) and a
+/// gap (50 rows removed) are detected and left out: the estimates stay within 0.1 % of the
+/// truth; the untouched log has neither.
+#[test]
+fn saturated_rows_and_gaps_are_left_out() {
+    let text = paper_robot(500, 0.1, 1);
+    let s = load(&text);
+    let e = excite::design(&s, &Design::default());
+    let mut log = excite::simulate(&s, &e).expect("simulates");
+    let clean = identify(&log, &s, &text, "log.csv", &Options::default()).expect("identifies");
+    assert_eq!((clean.samples.saturated, clean.samples.gaps), (0, 0));
+    for u in &mut log.u[500..521] {
+        *u = [30.0, -30.0, 30.0];
+    }
+    log.t.drain(800..850);
+    log.u.drain(800..850);
+    log.lines.drain(800..850);
+    if let super::log::Motion::Pose(p) = &mut log.motion {
+        p.drain(800..850);
+    }
+    let id = identify(&log, &s, &text, "log.csv", &Options::default()).expect("identifies");
+    assert_eq!((id.samples.saturated, id.samples.gaps), (21, 1));
+    assert!(id.samples.excluded > clean.samples.excluded + 21);
+    for (est, tr) in id.estimates.iter().zip(truth(&s)) {
+        let v = est.value.expect("identified");
+        assert!((v / tr - 1.0).abs() < 1e-3, "{}: {v} vs {tr}", est.name);
+    }
 }
