@@ -65,6 +65,9 @@ pub fn identify(
     };
     let id = run_identify(&log, &robot, &robot_text, &name, &opts)
         .map_err(|e| Failure::Input(e.to_string()))?;
+    for w in &id.warnings {
+        eprintln!("warning: {}: {w}", quoted_path(robot_file));
+    }
     // The identified scenario must load as it is written.
     if let Err(e) = omnipbc_sim::scenario::Scenario::parse(&id.scenario_toml, "identified.toml") {
         return Err(Failure::Run(format!(

@@ -183,6 +183,8 @@ pub struct Identification {
     /// The identified scenario (TOML).
     #[serde(skip)]
     pub scenario_toml: String,
+    /// Plausibility warnings about the robot file (the values the log cannot determine).
+    pub warnings: Vec<String>,
     /// `sqrt(D33 / (2 D11))`: the contact radius the two damping estimates imply (eq. 5
     /// makes it `L_0`), m.
     pub implied_contact_radius: Option<f64>,
@@ -678,7 +680,9 @@ pub fn identify(
         _ => None,
     };
     let _ = l0;
+    let warnings = plausibility(robot);
     Ok(Identification {
+        warnings,
         estimates,
         groups,
         table1,
@@ -700,6 +704,28 @@ pub fn identify(
         scenario_toml,
         implied_contact_radius,
     })
+}
+
+/// How far `k_t` (N m/A) and `k_b` (V s/rad) may differ before the robot file's units are
+/// suspect: in SI they are one constant of an ideal DC motor; datasheets differ by a few %.
+pub const KT_KB_TOLERANCE: f64 = 0.25;
+
+/// Checks of the robot file's values that the log cannot determine but the Table 1 conversion
+/// uses: `k_t` against `k_b` (a torque constant in mN m/A, or a speed constant taken for a
+/// back-EMF constant, shows as a factor of about 1000 or 100).
+pub fn plausibility(robot: &Scenario) -> Vec<String> {
+    let kt = robot.robot.motor.torque_constant;
+    let kb = robot.model.back_emf_constant();
+    let mut out = Vec::new();
+    if (kt / kb - 1.0).abs() > KT_KB_TOLERANCE {
+        out.push(format!(
+            "robot.motor: the torque constant k_t = {} N m/A and the back-EMF constant k_b = {} V s/rad differ by a factor {}; in SI units they are equal for a DC motor (within a few %): check their units (N m/A, not mN m/A; rpm/V for speed_constant, V s/rad for back_emf_constant), which beta2 and b_0 depend on",
+            num(kt),
+            num(kb),
+            crate::text::fixed(kt / kb, 3)
+        ));
+    }
+    out
 }
 
 /// The Table 1 quantities and the identified scenario. With `m`, `L_0`, `r`, `n`, `k_t`, `R_a`

@@ -329,3 +329,19 @@ fn saturated_rows_and_gaps_are_left_out() {
         assert!((v / tr - 1.0).abs() < 1e-3, "{}: {v} vs {tr}", est.name);
     }
 }
+
+/// `k_t` against `k_b`: the paper's (0.0292 N m/A, 0.02911 V s/rad) and the small robot's pass;
+/// a torque constant written in mN m/A is flagged.
+#[test]
+fn a_torque_constant_in_the_wrong_unit_is_flagged() {
+    assert!(super::plausibility(&load(&paper_robot(500, 0.1, 1))).is_empty());
+    assert!(super::plausibility(&load(&small_robot(500, 0.1, 1))).is_empty());
+    let wrong = with_keys(
+        &paper_robot(500, 0.1, 1),
+        &[("torque_constant", "29.2".into())],
+    );
+    let w = super::plausibility(&load(&wrong));
+    assert_eq!(w.len(), 1);
+    // 29.2 N m/A against 60 / (2 pi 328) V s/rad: 29.2 * 2 pi * 328 / 60 = 1002.964.
+    assert!(w[0].contains("factor 1002.964"), "{}", w[0]);
+}
