@@ -557,6 +557,21 @@ fn check(
     messages.push((id.to_string(), msg));
 }
 
+/// [`check`] for a case, and that the scratch directory holds only the input file `left`.
+fn check_case(
+    c: &Case,
+    o: &std::process::Output,
+    dir: &Path,
+    left: &str,
+    failures: &mut Vec<String>,
+    messages: &mut Vec<(String, String)>,
+) {
+    check(c.id, o, dir, c.key, c.found, c.expected, failures, messages);
+    if listing(dir) != [left] {
+        failures.push(format!("{}: left {:?}", c.id, listing(dir)));
+    }
+}
+
 #[test]
 fn every_class_of_bad_input_exits_2_names_key_found_expected_and_writes_nothing() {
     let mut failures = Vec::new();
@@ -564,19 +579,7 @@ fn every_class_of_bad_input_exits_2_names_key_found_expected_and_writes_nothing(
     for c in text_cases() {
         let tmp = tempfile::tempdir().expect("tempdir");
         let o = run_text(tmp.path(), &c.text, &[]);
-        check(
-            c.id,
-            &o,
-            tmp.path(),
-            c.key,
-            c.found,
-            c.expected,
-            &mut failures,
-            &mut messages,
-        );
-        if listing(tmp.path()) != ["s.toml"] {
-            failures.push(format!("{}: left {:?}", c.id, listing(tmp.path())));
-        }
+        check_case(&c, &o, tmp.path(), "s.toml", &mut failures, &mut messages);
     }
 
     // Files that cannot be read.
@@ -683,19 +686,7 @@ fn every_class_of_bad_input_exits_2_names_key_found_expected_and_writes_nothing(
             .arg(tmp.path().join("out"))
             .output()
             .expect("run omnipbc");
-        check(
-            c.id,
-            &o,
-            tmp.path(),
-            c.key,
-            c.found,
-            c.expected,
-            &mut failures,
-            &mut messages,
-        );
-        if listing(tmp.path()) != ["log.csv"] {
-            failures.push(format!("{}: left {:?}", c.id, listing(tmp.path())));
-        }
+        check_case(&c, &o, tmp.path(), "log.csv", &mut failures, &mut messages);
     }
 
     // docs/errors.md shows exactly these messages, one row per case.
