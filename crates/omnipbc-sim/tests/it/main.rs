@@ -9,6 +9,7 @@ mod closed_loop;
 mod contact_aware;
 mod controllers;
 mod delay;
+mod identify;
 mod kinds;
 mod layout;
 mod odometry;
