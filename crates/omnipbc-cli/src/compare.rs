@@ -171,6 +171,7 @@ fn write_csv(path: &Path, rows: &[CompareRow]) -> Result<(), String> {
 fn overlay<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
     runs: &[&Run],
+    labels: &[&str],
     voltages: bool,
 ) -> Result<()> {
     root.fill(&WHITE).map_err(plots::err)?;
@@ -186,11 +187,7 @@ fn overlay<DB: DrawingBackend>(
                     .enumerate()
                     .map(|(k, x)| (x.t, f(i, k, x)))
                     .collect();
-                (
-                    r.scenario.controller.law.name(),
-                    PALETTE[i % PALETTE.len()],
-                    pts,
-                )
+                (labels[i], PALETTE[i % PALETTE.len()], pts)
             })
             .collect()
     };
@@ -255,6 +252,7 @@ fn overlay<DB: DrawingBackend>(
 
 struct Overlay<'a> {
     runs: &'a [&'a Run],
+    labels: &'a [&'a str],
     voltages: bool,
 }
 
@@ -263,15 +261,29 @@ impl plots::Drawing for Overlay<'_> {
         &self,
         root: &DrawingArea<DB, plotters::coord::Shift>,
     ) -> Result<()> {
-        overlay(root, self.runs, self.voltages)
+        overlay(root, self.runs, self.labels, self.voltages)
     }
 }
 
 fn write_plots(dir: &Path, runs: &[&Run]) -> Result<()> {
+    let labels: Vec<&str> = runs
+        .iter()
+        .map(|r| r.scenario.controller.law.name())
+        .collect();
+    write_overlays(dir, runs, &labels)
+}
+
+/// `errors` and `voltages` (PNG and SVG) in `dir`: one series per run, named by `labels`.
+pub(crate) fn write_overlays(dir: &Path, runs: &[&Run], labels: &[&str]) -> Result<()> {
     crate::plots::guarded("the comparison", || {
         plots::register_font()?;
         for (name, voltages) in [("errors", false), ("voltages", true)] {
-            plots::png_and_svg(dir, name, (1000, 800), &Overlay { runs, voltages })?;
+            let fig = Overlay {
+                runs,
+                labels,
+                voltages,
+            };
+            plots::png_and_svg(dir, name, (1000, 800), &fig)?;
         }
         Ok(())
     })

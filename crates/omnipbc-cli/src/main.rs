@@ -13,6 +13,7 @@ mod ranges;
 mod run_plots;
 mod sweep_cmd;
 mod sweep_plots;
+mod tune_cmd;
 
 use clap::{Parser, Subcommand};
 use std::path::PathBuf;
@@ -85,6 +86,10 @@ enum Command {
     /// Runs of a scenario over a grid (--set) or a Latin hypercube (--sample) of numeric keys;
     /// one CSV row per run, resumable, shardable (docs/analysis.md).
     Sweep(sweep_cmd::SweepCli),
+    /// Chooses the controller's gains by the scenario's [tune] table: the worst case (or a
+    /// quantile) of a weighted error over a set of plants, under the voltage limit; resumable
+    /// (docs/tune.md).
+    Tune(tune_cmd::TuneCli),
     /// Merges the finished shards of one sweep into DIR (rows equal to the unsharded sweep).
     SweepMerge {
         /// The shard directories (each with spec.json and results.csv).
@@ -144,6 +149,7 @@ fn main() -> ExitCode {
         } => model_cmd::model(&file, json, target_damping_ratio, target_settling_time),
         Command::Analyze { what } => analyze_cmd::dispatch(what),
         Command::Sweep(a) => sweep_cmd::sweep(a),
+        Command::Tune(a) => tune_cmd::tune(&a.file, &a.out, a.force, !a.no_plots),
         Command::SweepMerge {
             dirs,
             out,

@@ -24,6 +24,7 @@ pub mod stability;
 pub mod summary;
 pub mod sweep;
 pub mod text;
+pub mod tune;
 pub mod wheels;
 pub mod wheels_report;
 

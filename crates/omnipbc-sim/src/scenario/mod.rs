@@ -13,6 +13,7 @@ pub mod checks;
 mod hardware;
 pub mod kinds;
 mod tables;
+pub mod tune_table;
 pub use crate::noise::SensorSpec;
 pub use kinds::adaptive::DEFAULT_BIAS_LIMIT;
 pub use kinds::kinematic::DEFAULT_INTEGRAL_LIMIT;
@@ -104,6 +105,8 @@ struct RawScenario {
     /// `[compare.<kind>]`: gains for `omnipbc compare`.
     #[serde(default)]
     compare: BTreeMap<String, RawGains>,
+    /// `[tune]`: what `omnipbc tune` chooses and minimises.
+    tune: Option<tune_table::RawTune>,
 }
 
 #[derive(Deserialize, Default)]
@@ -375,6 +378,8 @@ pub struct Scenario {
     pub sensor: SensorSpec,
     /// Gains per kind (by name) from `[compare.<kind>]` tables, for `omnipbc compare`.
     pub compare: BTreeMap<&'static str, ControllerSpec>,
+    /// `[tune]`, for `omnipbc tune` (docs/tune.md); `None` without the table.
+    pub tune: Option<tune_table::TuneTable>,
     /// The controller's model of eq. (5), derived from `robot` and validated at load time
     /// (finite, positive), so that nothing downstream derives or validates it again.
     pub model: Model<f64>,
@@ -780,6 +785,17 @@ fn validate(raw: RawScenario, ctx: &Ctx<'_>) -> Result<(Scenario, Vec<Warning>),
     tables::rows(duration, timing, ctx)?;
     let (initial_pose, initial_velocity) = tables::initial(&raw.initial, ctx)?;
     let windows = tables::windows(&raw.metrics, duration, ctx)?;
+    let tune = match &raw.tune {
+        Some(t) => Some(tune_table::tune(
+            t,
+            ctx,
+            controller.law.descriptor(),
+            &raw.controller.gains(),
+            duration,
+            voltage_limit,
+        )?),
+        None => None,
+    };
 
     let driver = hardware::driver(ctx, &raw.driver, voltage_limit)?;
     let measurement = hardware::measurement(ctx, &raw.measurement, &plant.model, timing)?;
@@ -813,6 +829,7 @@ fn validate(raw: RawScenario, ctx: &Ctx<'_>) -> Result<(Scenario, Vec<Warning>),
         true_robot,
         sensor,
         compare,
+        tune,
         model: nominal,
         plant_model,
     };

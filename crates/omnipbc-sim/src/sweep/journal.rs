@@ -7,7 +7,7 @@ use std::fs::{self, OpenOptions};
 use std::path::{Path, PathBuf};
 
 /// The journal's rows by run index, after dropping a torn last line.
-pub(super) fn read_journal(
+pub(crate) fn read_journal(
     path: &Path,
     header: &str,
 ) -> Result<BTreeMap<usize, String>, SweepError> {
@@ -59,7 +59,7 @@ pub(super) fn read_journal(
 
 /// Writes `text` to `path` through `path.tmp`, which is removed if writing fails (a full
 /// disk must not leave it behind).
-pub(super) fn write_atomic(path: &Path, text: &str) -> Result<(), SweepError> {
+pub(crate) fn write_atomic(path: &Path, text: &str) -> Result<(), SweepError> {
     let tmp = path.with_extension("tmp");
     let written = fs::write(&tmp, text)
         .map_err(|e| io(&tmp, e))

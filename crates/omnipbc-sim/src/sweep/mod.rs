@@ -26,7 +26,8 @@ pub use spec::{
 };
 
 use crate::scenario::ScenarioError;
-use journal::{read_journal, spec_path, write_atomic, write_results};
+pub(crate) use journal::{read_journal, write_atomic};
+use journal::{spec_path, write_results};
 use rayon::prelude::*;
 use spec::SpecFile;
 use std::collections::BTreeMap;
