@@ -19,4 +19,5 @@ mod stability;
 mod state_columns;
 mod sweep;
 mod text;
+mod tune;
 mod wheels;
