@@ -17,7 +17,11 @@ use std::path::{Path, PathBuf};
 
 fn failure(e: TuneError) -> Failure {
     match e {
-        TuneError::Io { .. } | TuneError::Optimiser(_) => Failure::Run(e.to_string()),
+        TuneError::Io { .. }
+        | TuneError::Optimiser(_)
+        | TuneError::File {
+            source: omnipbc_sim::sweep::SweepError::Io { .. },
+        } => Failure::Run(e.to_string()),
         TuneError::DifferentTune { .. } => {
             Failure::Input(format!("{e} (pass --force to start over)"))
         }

@@ -473,6 +473,34 @@ fn text_cases() -> Vec<Case> {
             "found \"circ\\u{1b}[2J\\nerror: forged line\"",
             "expected one of \"circle\"",
         ),
+        case(
+            "tune-unknown-key",
+            e("windows = ", "windows = [[0.0, 10.0], [10.0, 30.0]]\n[tune]\nbudgett = 5"),
+            "tune.budgett",
+            "an unknown key `budgett`",
+            "(did you mean `budget`?)",
+        ),
+        case(
+            "tune-gain-key",
+            e("windows = ", "windows = [[0.0, 10.0], [10.0, 30.0]]\n[tune]\n[[tune.gains]]\nkey = \"kd\"\nmin = 1.0\nmax = 50.0"),
+            "tune.gains[0].key",
+            "found \"kd\"",
+            "a key of kind \"passivity\": kp",
+        ),
+        case(
+            "tune-bounds",
+            e("windows = ", "windows = [[0.0, 10.0], [10.0, 30.0]]\n[tune]\n[[tune.gains]]\nkey = \"kp\"\nmin = 30.0\nmax = 50.0"),
+            "tune.gains[0].min",
+            "bounds [30, 50] without the scenario's kp = 20",
+            "bounds that hold the scenario's gain",
+        ),
+        case(
+            "tune-metric",
+            e("windows = ", "windows = [[0.0, 10.0], [10.0, 30.0]]\n[tune]\n[[tune.gains]]\nkey = \"kp\"\nmin = 5.0\nmax = 50.0\n[[tune.objective]]\nmetric = \"max_error\""),
+            "tune.objective[0].metric",
+            "found \"max_error\"",
+            "one of \"max_translation_error_m\"",
+        ),
         // Found: serde's words ("found map, expected u32").
         case(
             "table-for-a-number",

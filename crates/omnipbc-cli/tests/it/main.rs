@@ -18,4 +18,5 @@ mod golden;
 mod kinds_cli;
 mod limits;
 mod outdir;
+mod tune_cli;
 mod wheels_cli;

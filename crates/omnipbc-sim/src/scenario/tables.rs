@@ -387,19 +387,29 @@ pub(super) fn windows(
 ) -> Result<Vec<[f64; 2]>, ScenarioError> {
     let windows = raw.windows.clone().unwrap_or_default();
     for (i, w) in windows.iter().enumerate() {
-        let key = format!("metrics.windows[{i}]");
-        if !(w[0].is_finite()
-            && w[1].is_finite()
-            && 0.0 <= w[0]
-            && w[0] < w[1]
-            && w[1] <= duration + 1e-9)
-        {
-            return Err(ctx.invalid(
-                &key,
-                describe(w),
-                format!("[start, end] with 0 <= start < end <= duration = {duration}"),
-            ));
-        }
+        window(ctx, &format!("metrics.windows[{i}]"), w, duration)?;
     }
     Ok(windows)
+}
+
+/// A window `[start, end]` at `key` inside the run: `0 <= start < end <= duration`.
+pub(super) fn window(
+    ctx: &Ctx<'_>,
+    key: &str,
+    w: &[f64; 2],
+    duration: f64,
+) -> Result<(), ScenarioError> {
+    if !(w[0].is_finite()
+        && w[1].is_finite()
+        && 0.0 <= w[0]
+        && w[0] < w[1]
+        && w[1] <= duration + 1e-9)
+    {
+        return Err(ctx.invalid(
+            key,
+            describe(w),
+            format!("[start, end] with 0 <= start < end <= duration = {duration}"),
+        ));
+    }
+    Ok(())
 }

@@ -331,18 +331,7 @@ pub(crate) fn tune(
                 )
             })?;
         let window = t.window.unwrap_or([0.0, duration]);
-        if !(window[0].is_finite()
-            && window[1].is_finite()
-            && 0.0 <= window[0]
-            && window[0] < window[1]
-            && window[1] <= duration + 1e-9)
-        {
-            return Err(ctx.invalid(
-                &at("window"),
-                describe(&window),
-                format!("[start, end] with 0 <= start < end <= duration = {duration}"),
-            ));
-        }
+        super::tables::window(ctx, &at("window"), &window, duration)?;
         let weight = t.weight.unwrap_or(1.0);
         if !(weight.is_finite() && weight > 0.0) {
             return Err(ctx.invalid(&at("weight"), num(weight), "a finite number > 0"));

@@ -57,6 +57,27 @@ pub(crate) fn read_journal(
     Ok(rows)
 }
 
+/// Opens the journal `path` for appending, writing `header` first when the file is new or
+/// empty and `rows_read` is false (no row was read back from it).
+pub(crate) fn open_journal(
+    path: &Path,
+    header: &str,
+    rows_read: bool,
+) -> Result<std::fs::File, SweepError> {
+    use std::io::Write;
+    let mut file = OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(path)
+        .map_err(|e| io(path, e))?;
+    if !rows_read && file.metadata().map(|m| m.len()).unwrap_or(0) == 0 {
+        file.write_all(format!("{header}\n").as_bytes())
+            .and_then(|_| file.flush())
+            .map_err(|e| io(path, e))?;
+    }
+    Ok(file)
+}
+
 /// Writes `text` to `path` through `path.tmp`, which is removed if writing fails (a full
 /// disk must not leave it behind).
 pub(crate) fn write_atomic(path: &Path, text: &str) -> Result<(), SweepError> {

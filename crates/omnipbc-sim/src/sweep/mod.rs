@@ -26,12 +26,12 @@ pub use spec::{
 };
 
 use crate::scenario::ScenarioError;
-pub(crate) use journal::{read_journal, write_atomic};
+pub(crate) use journal::{open_journal, read_journal, write_atomic};
 use journal::{spec_path, write_results};
 use rayon::prelude::*;
 use spec::SpecFile;
 use std::collections::BTreeMap;
-use std::fs::{self, OpenOptions};
+use std::fs;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
@@ -239,17 +239,7 @@ pub fn execute(prep: &Prepared, dir: &Path, opt: &Options<'_>) -> Result<Progres
         .copied()
         .filter(|i| !done.contains_key(i))
         .collect();
-    let mut file = OpenOptions::new()
-        .create(true)
-        .append(true)
-        .open(&jp)
-        .map_err(|e| io(&jp, e))?;
-    if done.is_empty() && file.metadata().map(|m| m.len()).unwrap_or(0) == 0 {
-        file.write_all(format!("{header}\n").as_bytes())
-            .and_then(|_| file.flush())
-            .map_err(|e| io(&jp, e))?;
-    }
-    let journal = Mutex::new(file);
+    let journal = Mutex::new(open_journal(&jp, &header, !done.is_empty())?);
     let written = AtomicUsize::new(0);
     let stop = AtomicBool::new(false);
     let first_error: Mutex<Option<SweepError>> = Mutex::new(None);

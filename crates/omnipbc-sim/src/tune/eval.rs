@@ -247,9 +247,16 @@ impl Tuner {
     pub fn plant_costs(&self, gains: &[f64]) -> Result<Vec<PlantCost>, TuneError> {
         (0..self.plants.len())
             .into_par_iter()
-            .map(|i| {
-                self.scenario(gains, i)
-                    .map(|s| self.plant_cost(&report::run(&s)))
+            .map(|i| match self.scenario(gains, i) {
+                Ok(s) => Ok(self.plant_cost(&report::run(&s))),
+                // Gains that the scenario's load-time checks refuse (e.g. RK4 unstable for a
+                // continuous law's fast poles): an infeasible plant, not a failed tune.
+                Err(TuneError::Scenario { .. }) => Ok(PlantCost {
+                    objective: f64::NAN,
+                    peak_command_v: f64::NAN,
+                    complete: false,
+                }),
+                Err(e) => Err(e),
             })
             .collect()
     }
@@ -276,15 +283,14 @@ impl Tuner {
         let worst_plant = order[rank];
         let objective = costs[worst_plant].objective;
         let peak = costs.iter().map(|p| p.peak_command_v).fold(0.0, f64::max);
+        let nominal = self.scenario(&gains, 0).ok();
         if c.within_voltage_limit {
-            let s = self.scenario(&gains, 0)?;
-            if let Some(limit) = s.voltage_limit {
+            if let Some(limit) = nominal.as_ref().and_then(|s| s.voltage_limit) {
                 violation += (peak / limit - 1.0).max(0.0);
             }
         }
         let (mut zeta, mut ts) = (f64::NAN, f64::NAN);
-        let s = self.scenario(&gains, 0)?;
-        if let Ok(le) = linear_equivalent(&s, &s.model) {
+        if let Some(Ok(le)) = nominal.as_ref().map(|s| linear_equivalent(s, &s.model)) {
             let poles = le.poles();
             zeta = poles
                 .iter()

@@ -3,10 +3,10 @@
 //! resume, as a sweep's `runs.csv`).
 
 use super::{io, Evaluation, TuneError, Tuner};
-use crate::sweep::{read_journal, write_atomic, SweepError};
+use crate::sweep::{open_journal, read_journal, write_atomic, SweepError};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
-use std::fs::{self, File, OpenOptions};
+use std::fs::{self, File};
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
@@ -91,24 +91,8 @@ pub(super) struct Journal {
     n: usize,
 }
 
-fn sweep_error(e: SweepError) -> TuneError {
-    match e {
-        SweepError::File {
-            path,
-            line,
-            found,
-            expected,
-        } => TuneError::File {
-            path,
-            line,
-            found,
-            expected,
-        },
-        other => TuneError::Io {
-            path: String::new(),
-            message: other.to_string(),
-        },
-    }
+fn sweep_error(source: SweepError) -> TuneError {
+    TuneError::File { source }
 }
 
 impl Journal {
@@ -129,11 +113,13 @@ impl Journal {
         };
         match fs::read_to_string(&tp) {
             Ok(t) => {
-                let old: TuneFile = serde_json::from_str(&t).map_err(|e| TuneError::File {
-                    path: tp.clone(),
-                    line: None,
-                    found: format!("text that is not a tune's file ({e})"),
-                    expected: "the tune.json an omnipbc tune wrote".into(),
+                let old: TuneFile = serde_json::from_str(&t).map_err(|e| {
+                    sweep_error(SweepError::File {
+                        path: tp.clone(),
+                        line: None,
+                        found: format!("text that is not a tune's file ({e})"),
+                        expected: "the tune.json an omnipbc tune wrote".into(),
+                    })
                 })?;
                 if old != me {
                     return Err(TuneError::DifferentTune {
@@ -148,16 +134,7 @@ impl Journal {
         }
         let header = header(tuner);
         let rows = read_journal(&jp, &header).map_err(sweep_error)?;
-        let mut file = OpenOptions::new()
-            .create(true)
-            .append(true)
-            .open(&jp)
-            .map_err(|e| io(&jp, e))?;
-        if rows.is_empty() && file.metadata().map(|m| m.len()).unwrap_or(0) == 0 {
-            file.write_all(format!("{header}\n").as_bytes())
-                .and_then(|_| file.flush())
-                .map_err(|e| io(&jp, e))?;
-        }
+        let file = open_journal(&jp, &header, !rows.is_empty()).map_err(sweep_error)?;
         Ok(Journal {
             rows,
             file,

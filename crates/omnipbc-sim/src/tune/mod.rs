@@ -66,17 +66,12 @@ pub enum TuneError {
         /// The tune directory.
         dir: PathBuf,
     },
-    /// A tune file that does not read as one.
-    #[error("{}{}: found {found}, expected {expected}", path.display(), line.map(|l| format!(": line {l}")).unwrap_or_default())]
+    /// A tune file that does not read as one (the journal's errors are a sweep journal's).
+    #[error("{source}")]
     File {
-        /// The file.
-        path: PathBuf,
-        /// The line, if the error is on one.
-        line: Option<usize>,
-        /// What was found.
-        found: String,
-        /// What is expected.
-        expected: String,
+        #[source]
+        /// What is wrong with the file, and where.
+        source: crate::sweep::SweepError,
     },
     /// Reading or writing the tune's files failed.
     #[error("{path}: {message}")]
