@@ -66,7 +66,7 @@ fn the_damping_constraint_puts_the_optimum_on_the_closed_form_boundary() {
     assert_eq!(best.violation, 0.0, "{best:?}");
     let rel = (best.gains[0] - expected).abs() / expected;
     assert!(
-        rel < 0.02,
+        rel < 1e-3,
         "K_p = {} vs K_p* = {expected} (relative {rel:.2e})",
         best.gains[0]
     );
