@@ -14,7 +14,7 @@ mod eval;
 mod journal;
 mod text;
 
-pub use eval::{Evaluation, PlantCost, Tuner};
+pub use eval::{Evaluation, PlantCost, Tuner, INFEASIBLE};
 pub use journal::{header, journal_path, TUNE_FILE};
 pub use text::tuned_text;
 

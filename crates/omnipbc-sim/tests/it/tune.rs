@@ -152,3 +152,64 @@ fn the_tuned_scenario_keeps_comments_and_sets_the_gains() {
     let (s, _) = Scenario::parse(&out, "tuned.toml").expect("tuned scenario parses");
     assert_eq!(s.controller.law.spec().kp(), [55.5, 55.5, 20.0]);
 }
+
+fn set_text(extra: &str, quantile: &str) -> String {
+    format!(
+        "{}\n[tune]\nbudget = 5\n\n[[tune.gains]]\nkey = \"kp\"\nmin = 5.0\nmax = 400.0\n\n\
+         [[tune.objective]]\nmetric = \"max_translation_error_m\"\n\n{extra}\
+         [tune.uncertainty]\nsamples = 4\nseed = 9\n{quantile}keys = {{ \"plant.true.mass\" = [25.0, 45.0] }}\n",
+        base()
+    )
+}
+
+/// The cost over the set is the worst plant's, or the nearest-rank quantile: with 5 plants
+/// (the scenario and 4 samples), `quantile = 0.5` is the 3rd smallest, `ceil(0.5 * 5)`.
+#[test]
+fn the_cost_over_the_set_is_the_worst_case_or_the_stated_quantile() {
+    for (q, rank) in [
+        ("", 4usize),
+        ("quantile = 0.5\n", 2),
+        ("quantile = 0.2\n", 0),
+    ] {
+        let tuner = Tuner::new(&set_text("", q), "t.toml").expect("tuner");
+        let costs = tuner.plant_costs(&tuner.start_gains()).expect("costs");
+        assert_eq!(costs.len(), 5);
+        let mut sorted: Vec<f64> = costs.iter().map(|c| c.objective).collect();
+        sorted.sort_by(f64::total_cmp);
+        let e = tuner.evaluate(&tuner.start()).expect("evaluation");
+        assert_eq!(e.objective, sorted[rank], "{q}");
+        assert_eq!(costs[e.worst_plant].objective, e.objective);
+        // The plants differ (else the test would not tell the ranks apart).
+        assert!(sorted[0] < sorted[4]);
+    }
+}
+
+/// The voltage constraint: the summed violation is `peak / limit - 1` of the commanded
+/// voltage (before the driver clamps it), read here from the run's own records; 0 with a
+/// limit above the peak.
+#[test]
+fn the_voltage_constraint_is_violated_by_the_commanded_peak_above_the_limit() {
+    let limited = |v: f64| {
+        set_text("[tune.constraints]\nwithin_voltage_limit = true\n\n", "").replace(
+            "gear_ratio = 185.7",
+            &format!("gear_ratio = 185.7\nvoltage_limit = {v}"),
+        )
+    };
+    let tuner = Tuner::new(&limited(8.0), "t.toml").expect("tuner");
+    let mut peak = 0.0f64;
+    for p in 0..tuner.plants().len() {
+        let s = tuner.scenario(&tuner.start_gains(), p).expect("scenario");
+        let run = omnipbc_sim::report::run(&s);
+        for r in &run.records {
+            peak = peak.max(r.command.u.amax());
+        }
+    }
+    assert!(peak > 8.0, "peak {peak}");
+    let e = tuner.evaluate(&tuner.start()).expect("evaluation");
+    assert!((e.violation - (peak / 8.0 - 1.0)).abs() < 1e-12, "{e:?}");
+    assert!(e.merit >= tune::INFEASIBLE);
+    let tuner = Tuner::new(&limited(100.0), "t.toml").expect("tuner");
+    let e = tuner.evaluate(&tuner.start()).expect("evaluation");
+    assert_eq!(e.violation, 0.0);
+    assert_eq!(e.merit, e.objective);
+}
