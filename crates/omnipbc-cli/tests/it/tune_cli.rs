@@ -141,3 +141,30 @@ fn tune_refuses_a_damping_constraint_for_a_kind_without_a_linear_equivalent() {
     );
     assert_eq!(listing(tmp.path()), ["s.toml"]);
 }
+
+/// The worked example of docs/tune.md is a scenario `omnipbc run` takes as it is (its
+/// `[tune]` table checked and otherwise ignored), within its 12 V limit with K_p = 20 I.
+#[test]
+fn the_worked_example_runs_within_its_voltage_limit() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let file = crate::common::scenarios_dir().join("tune/paper-circle-12v.toml");
+    let out = tmp.path().join("out");
+    let o = crate::common::run_file(&file, &out, &[]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    // The commanded voltage (before the driver's clamp), from timeseries.csv.
+    let ts = std::fs::read_to_string(out.join("timeseries.csv")).expect("timeseries.csv");
+    let mut lines = ts.lines();
+    let header: Vec<&str> = lines.next().expect("header").split(',').collect();
+    let cols: Vec<usize> = ["u1_cmd", "u2_cmd", "u3_cmd"]
+        .iter()
+        .map(|c| header.iter().position(|h| h == c).expect("column"))
+        .collect();
+    let mut peak = 0.0f64;
+    for l in lines {
+        let f: Vec<&str> = l.split(',').collect();
+        for &c in &cols {
+            peak = peak.max(f[c].parse::<f64>().expect("number").abs());
+        }
+    }
+    assert!(peak > 9.0 && peak < 12.0, "peak {peak}");
+}
