@@ -501,6 +501,17 @@ fn text_cases() -> Vec<Case> {
             "found \"max_error\"",
             "one of \"max_translation_error_m\"",
         ),
+        case(
+            "tune-tied-unequal",
+            edit(
+                &e("kp = ", "kp = [20.0, 30.0, 20.0]"),
+                "windows = ",
+                "windows = [[0.0, 10.0], [10.0, 30.0]]\n[tune]\n[[tune.gains]]\nkey = \"kp\"\naxes = [0, 1]\nmin = 5.0\nmax = 50.0",
+            ),
+            "tune.gains[0].axes",
+            "kp[0] = 20 and kp[1] = 30 tied together",
+            "entries that are equal in [controller]",
+        ),
         // Found: serde's words ("found map, expected u32").
         case(
             "table-for-a-number",

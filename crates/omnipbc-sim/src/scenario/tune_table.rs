@@ -238,7 +238,22 @@ pub(crate) fn tune(
                         "a non-empty list of entries 0, 1, 2 (x, y, theta)",
                     ));
                 }
-                a[axes[0]].as_f64().unwrap_or(f64::NAN)
+                let first = a[axes[0]].as_f64().unwrap_or(f64::NAN);
+                if let Some(&i) = axes.iter().find(|&&i| a[i].as_f64() != Some(first)) {
+                    return Err(ctx.invalid(
+                        &at("axes"),
+                        format!(
+                            "{}[{}] = {} and {}[{i}] = {} tied together",
+                            g.key,
+                            axes[0],
+                            num(first),
+                            g.key,
+                            num(a[i].as_f64().unwrap_or(f64::NAN))
+                        ),
+                        "entries that are equal in [controller] (they take one tuned value), or one [[tune.gains]] each",
+                    ));
+                }
+                first
             }
             (v, Some(_)) => {
                 return Err(ctx.invalid(
