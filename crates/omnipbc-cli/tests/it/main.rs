@@ -21,4 +21,5 @@ mod kinds_cli;
 mod limits;
 mod mcap;
 mod outdir;
+mod tune_cli;
 mod wheels_cli;

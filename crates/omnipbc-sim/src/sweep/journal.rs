@@ -7,7 +7,7 @@ use std::fs::{self, OpenOptions};
 use std::path::{Path, PathBuf};
 
 /// The journal's rows by run index, after dropping a torn last line.
-pub(super) fn read_journal(
+pub(crate) fn read_journal(
     path: &Path,
     header: &str,
 ) -> Result<BTreeMap<usize, String>, SweepError> {
@@ -57,9 +57,30 @@ pub(super) fn read_journal(
     Ok(rows)
 }
 
+/// Opens the journal `path` for appending, writing `header` first when the file is new or
+/// empty and `rows_read` is false (no row was read back from it).
+pub(crate) fn open_journal(
+    path: &Path,
+    header: &str,
+    rows_read: bool,
+) -> Result<std::fs::File, SweepError> {
+    use std::io::Write;
+    let mut file = OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(path)
+        .map_err(|e| io(path, e))?;
+    if !rows_read && file.metadata().map(|m| m.len()).unwrap_or(0) == 0 {
+        file.write_all(format!("{header}\n").as_bytes())
+            .and_then(|_| file.flush())
+            .map_err(|e| io(path, e))?;
+    }
+    Ok(file)
+}
+
 /// Writes `text` to `path` through `path.tmp`, which is removed if writing fails (a full
 /// disk must not leave it behind).
-pub(super) fn write_atomic(path: &Path, text: &str) -> Result<(), SweepError> {
+pub(crate) fn write_atomic(path: &Path, text: &str) -> Result<(), SweepError> {
     let tmp = path.with_extension("tmp");
     let written = fs::write(&tmp, text)
         .map_err(|e| io(&tmp, e))

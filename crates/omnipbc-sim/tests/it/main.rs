@@ -22,4 +22,5 @@ mod state_columns;
 mod sweep;
 mod tabulated;
 mod text;
+mod tune;
 mod wheels;
