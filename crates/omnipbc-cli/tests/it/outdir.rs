@@ -54,10 +54,11 @@ fn message(o: &Output) -> String {
     stderr(o).lines().next().unwrap_or("").to_string()
 }
 
-/// The paper scenario made slow (RK4 at 1e-5 s: 3e6 steps), so that a test can act while it
-/// runs.
+/// The paper scenario made slow (RK4 at 2e-6 s: 1.5e7 steps, about 3 s with the test
+/// profile), so that a test can act while it runs; at 1e-5 s (0.75 s) a second command
+/// started under CI's load sometimes found the first already finished.
 fn slow_paper() -> String {
-    edit(&paper(), "step = ", "step = 0.00001")
+    edit(&paper(), "step = ", "step = 0.000002")
 }
 
 /// Waits until `p` exists (the command has claimed its output directory).
