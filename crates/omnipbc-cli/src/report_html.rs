@@ -9,7 +9,7 @@
 //! minimum and maximum of each of [`PLOT_BUCKETS`] time buckets (peaks survive).
 
 use omnipbc_core::params::{ContactRadius, RobotParams};
-use omnipbc_sim::metrics::tracking_error;
+use omnipbc_sim::metrics::{tracking_error, ErrorMetrics};
 use omnipbc_sim::report::Run;
 use omnipbc_sim::summary::RunSummary;
 use serde_json::{json, Value};
@@ -175,13 +175,6 @@ fn table(head: &[&str], rows: &[Vec<String>]) -> String {
     h
 }
 
-fn num(v: Option<&Value>, scale: f64, decimals: usize) -> String {
-    match v.and_then(Value::as_f64) {
-        Some(x) => format!("{:.*}", decimals, x * scale),
-        None => "-".into(),
-    }
-}
-
 const METRIC_HEAD: [&str; 9] = [
     "window [s]",
     "max |e_xy| [mm]",
@@ -194,37 +187,37 @@ const METRIC_HEAD: [&str; 9] = [
     "samples",
 ];
 
-/// One row of the metrics table from a metrics.json object (the whole run or a window).
-fn metric_row(label: String, m: &Value) -> Vec<String> {
-    let g = |k: &str| m.get(k);
+/// `x * scale` with `decimals`; "-" for what metrics.json writes as null (NaN, infinity).
+fn fixed(x: f64, scale: f64, decimals: usize) -> String {
+    if x.is_finite() {
+        format!("{:.*}", decimals, x * scale)
+    } else {
+        "-".into()
+    }
+}
+
+/// One row of the metrics table (the whole run or a window).
+fn metric_row(label: String, m: &ErrorMetrics) -> Vec<String> {
     vec![
         label,
-        num(g("max_translation_error_m"), 1e3, 3),
-        num(g("rms_translation_error_m"), 1e3, 3),
-        num(g("max_heading_error_rad"), 1e3, 3),
-        num(g("rms_heading_error_rad"), 1e3, 3),
-        num(g("final_translation_error_m"), 1e3, 3),
-        num(g("final_heading_error_rad"), 1e3, 3),
-        num(g("max_abs_voltage_v"), 1.0, 2),
-        g("samples").map(|v| v.to_string()).unwrap_or_default(),
+        fixed(m.max_translation_error_m, 1e3, 3),
+        fixed(m.rms_translation_error_m, 1e3, 3),
+        fixed(m.max_heading_error_rad, 1e3, 3),
+        fixed(m.rms_heading_error_rad, 1e3, 3),
+        fixed(m.final_translation_error_m, 1e3, 3),
+        fixed(m.final_heading_error_rad, 1e3, 3),
+        fixed(m.max_abs_voltage_v, 1.0, 2),
+        m.samples.to_string(),
     ]
 }
 
+/// The metrics table of a run, read from its summary (the numbers of metrics.json).
 fn metrics_rows(run: &Run, summary: &RunSummary) -> Vec<Vec<String>> {
-    let m = serde_json::to_value(summary).unwrap_or(Value::Null);
-    let mut rows = vec![metric_row(
-        format!("whole run 0 .. {}", run.scenario.duration),
-        &m,
-    )];
-    if let Some(ws) = m.get("windows").and_then(Value::as_array) {
-        for w in ws {
-            let label = format!(
-                "{} .. {}",
-                num(w.get("start"), 1.0, 2),
-                num(w.get("end"), 1.0, 2)
-            );
-            rows.push(metric_row(label, w));
-        }
+    let whole = format!("whole run 0 .. {}", run.scenario.duration);
+    let mut rows = vec![metric_row(whole, &summary.whole)];
+    for w in &summary.windows {
+        let label = format!("{} .. {}", fixed(w.start, 1.0, 2), fixed(w.end, 1.0, 2));
+        rows.push(metric_row(label, &w.metrics));
     }
     rows
 }

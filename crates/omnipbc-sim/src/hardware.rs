@@ -5,7 +5,7 @@
 
 use crate::sim::Actuator;
 use nalgebra::Vector3;
-use omnipbc_core::{LimitMode, VoltageLimit};
+use omnipbc_core::VoltageLimit;
 
 // ---------------------------------------------------------------- validated types
 
@@ -57,11 +57,8 @@ pub enum MeasurementSpec {
 /// The driver as an [`Actuator`].
 #[derive(Clone, Copy, Debug, PartialEq, Default)]
 pub struct Driver {
-    /// V.
-    pub limit: Option<f64>,
-    /// How a command beyond `limit` is brought within it (the core's
-    /// [`omnipbc_core::VoltageLimit`]).
-    pub mode: LimitMode,
+    /// The voltage limit and its mode: the core's, the one a firmware calls.
+    pub limit: VoltageLimit<f64>,
     /// V; quantisation step of the PWM.
     pub pwm_step: Option<f64>,
     /// V.
@@ -71,15 +68,10 @@ pub struct Driver {
 impl Driver {
     /// The driver for the scenario's `voltage_limit` (V) and `[driver]` table: PWM step
     /// `limit / pwm_levels` when both are given.
-    pub fn new(voltage_limit: VoltageLimit<f64>, spec: &DriverSpec) -> Self {
-        let VoltageLimit {
-            limit: voltage_limit,
-            mode,
-        } = voltage_limit;
+    pub fn new(limit: VoltageLimit<f64>, spec: &DriverSpec) -> Self {
         Driver {
-            limit: voltage_limit,
-            mode,
-            pwm_step: match (voltage_limit, spec.pwm_levels) {
+            limit,
+            pwm_step: match (limit.limit, spec.pwm_levels) {
                 (Some(l), Some(n)) => Some(l / n as f64),
                 _ => None,
             },
@@ -89,7 +81,7 @@ impl Driver {
 
     /// One wheel's voltage through the driver, clamped to the limit on its own.
     pub fn apply_one(&self, u: f64) -> f64 {
-        let v = match self.limit {
+        let v = match self.limit.limit {
             Some(l) => u.clamp(-l, l),
             None => u,
         };
@@ -116,11 +108,6 @@ impl Driver {
 impl Actuator<f64> for Driver {
     fn apply(&mut self, u: &Vector3<f64>) -> Vector3<f64> {
         // The limit is the core's (the one a firmware calls), then the driver's own effects.
-        let limited = VoltageLimit {
-            limit: self.limit,
-            mode: self.mode,
-        }
-        .limit(u);
-        limited.map(|v| self.after_limit(v))
+        self.limit.limit(u).map(|v| self.after_limit(v))
     }
 }

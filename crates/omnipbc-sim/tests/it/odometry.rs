@@ -1,5 +1,6 @@
 //! Odometry, encoders, the driver and their scenario keys.
 
+use omnipbc_core::VoltageLimit;
 use omnipbc_sim::hardware::Driver;
 use omnipbc_sim::report::{self, Run};
 use omnipbc_sim::scenario::Scenario;
@@ -255,15 +256,15 @@ proptest! {
     fn driver_holds_its_bounds(
         u in -100.0..100.0f64, limit in 1.0..48.0f64, levels in 1u32..5000, dz in 0.0..2.0f64,
     ) {
-        let clamp = Driver { limit: Some(limit), mode: Default::default(), pwm_step: None, dead_zone: None }.apply_one(u);
+        let clamp = Driver { limit: VoltageLimit::clamp(Some(limit)), pwm_step: None, dead_zone: None }.apply_one(u);
         prop_assert!(clamp.abs() <= limit && (clamp == u || clamp.abs() == limit));
         let step = limit / levels as f64;
-        let pwm = Driver { limit: Some(limit), mode: Default::default(), pwm_step: Some(step), dead_zone: None }.apply_one(u);
+        let pwm = Driver { limit: VoltageLimit::clamp(Some(limit)), pwm_step: Some(step), dead_zone: None }.apply_one(u);
         prop_assert!(pwm.abs() <= limit * (1.0 + 1e-12));
         prop_assert!((pwm - clamp).abs() <= 0.5 * step * (1.0 + 1e-9));
         let k = pwm / step;
         prop_assert!((k - k.round()).abs() < 1e-6);
-        let dead = Driver { limit: None, mode: Default::default(), pwm_step: None, dead_zone: Some(dz) }.apply_one(u);
+        let dead = Driver { limit: VoltageLimit::clamp(None), pwm_step: None, dead_zone: Some(dz) }.apply_one(u);
         prop_assert!(dead.abs() <= u.abs());
         prop_assert!(dead == 0.0 || dead.signum() == u.signum());
         // Round-off of the subtraction is relative to |u|, not to the dead zone.
