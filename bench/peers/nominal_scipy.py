@@ -84,9 +84,7 @@ def run(sc: scn.Scenario, rtol: float = RTOL, atol: float = ATOL) -> dict:
         rows.append((t, e[0], e[1], e[2], u[0], u[1], u[2]))
         if k == n:
             break
-        sol = solve_ivp(
-            rhs, (t, (k + 1) * ts), s, method="DOP853", rtol=rtol, atol=atol, args=(u,)
-        )
+        sol = solve_ivp(rhs, (t, (k + 1) * ts), s, method="DOP853", rtol=rtol, atol=atol, args=(u,))
         if sol.status != 0:
             raise RuntimeError(f"solve_ivp failed on [{t}, {(k + 1) * ts}]: {sol.message}")
         s = sol.y[:, -1]

@@ -140,14 +140,22 @@ class Scenario:
     def beta1(self) -> float:
         """Table 1: beta1 = n^2 / r^2 (b_0 + k_t k_b / R_a)."""
         n, r = self.gear_ratio, self.wheel_radius
-        return n * n / (r * r) * (
-            self.viscous_friction + self.torque_constant * self.back_emf / self.armature_resistance
+        return (
+            n
+            * n
+            / (r * r)
+            * (
+                self.viscous_friction
+                + self.torque_constant * self.back_emf / self.armature_resistance
+            )
         )
 
     @property
     def beta2(self) -> float:
         """Table 1: beta2 = n k_t / (r R_a)."""
-        return self.gear_ratio * self.torque_constant / (self.wheel_radius * self.armature_resistance)
+        return (
+            self.gear_ratio * self.torque_constant / (self.wheel_radius * self.armature_resistance)
+        )
 
     @property
     def samples(self) -> int:
@@ -198,7 +206,8 @@ def _choice(path: str, table: dict, key: str, where: str, allowed: tuple, defaul
     value = table.get(key, default)
     if value not in allowed:
         raise ScenarioError(
-            f"{path}: key `{full}` is {value!r}; the peers model only {', '.join(map(repr, allowed))}"
+            f"{path}: key `{full}` is {value!r}; "
+            f"the peers model only {', '.join(map(repr, allowed))}"
         )
     return value
 

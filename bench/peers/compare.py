@@ -1,0 +1,478 @@
+"""omnipbc side by side with its Python peers: times both and checks they computed the same thing.
+
+Run as `bench/peers/run.sh [--quick] [--repeat N] [--json FILE]` (README.md beside this file).
+For each scenario it
+
+- times omnipbc as a sweep of identical runs on one thread without plots (wall time divided
+  by the number of runs; median over `--repeat` sweeps) and as one whole `omnipbc run ...
+  --no-plots` process (median over `--process-runs`);
+- times each peer in this process (time.perf_counter; median over `--repeat`);
+- compares the peer's metrics with omnipbc's metrics.json: every contract metric at the top
+  level and in every window, with a tolerance per peer; for the switched plant also the number
+  of contact switches, the switches per wheel and their instants.
+
+The ratios are reported (and whether they meet the claimed factor) but never asserted: speed
+is not a pass/fail criterion. The exit status is 1 when a metric disagrees, 2 on bad input.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import platform
+import resource
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent.parent
+sys.path.insert(0, str(HERE))
+
+import scenario as scn  # noqa: E402
+
+# The contract's metrics (docs/scenario.md), compared at the top level and in every window.
+CONTRACT_KEYS = (
+    "max_translation_error_m",
+    "rms_translation_error_m",
+    "max_heading_error_rad",
+    "rms_heading_error_rad",
+    "final_translation_error_m",
+    "final_heading_error_rad",
+    "max_abs_voltage_v",
+)
+HEADLINE_KEYS = ("max_translation_error_m", "max_heading_error_rad")
+
+
+@dataclass(frozen=True)
+class Tolerance:
+    """A metric agrees when |peer - omnipbc| <= rel max(|peer|, |omnipbc|) + abs_ (SI units).
+
+    `switch_time_s` bounds the difference of each located contact switch instant.
+    """
+
+    rel: float
+    abs_: float
+    switch_time_s: float = 0.0
+    why: str = ""
+
+
+# Same method and step as omnipbc (RK4 at plant.step): only round-off separates the two.
+SAME_METHOD = Tolerance(
+    rel=1e-9,
+    abs_=1e-12,
+    why="the same RK4 at the same step: round-off only (measured: 8.3e-12 relative at most)",
+)
+# An accurate reference against omnipbc's RK4 at 1 ms: omnipbc's truncation error dominates.
+ACCURATE = Tolerance(
+    rel=1e-6,
+    abs_=1e-9,
+    switch_time_s=1e-8,
+    why=(
+        "DOP853 at rtol 1e-10 is within 1.1e-11 of itself at rtol 1e-13; omnipbc's RK4 at 1 ms "
+        "is 4.8e-9 (nominal) and 4.2e-9 (switched) from it and converges to it at fourth order, "
+        "so 1e-6 leaves a margin of 200 over the largest difference seen"
+    ),
+)
+
+
+@dataclass
+class Peer:
+    """One peer of a scenario: its name, what it is, how to run it and its claimed factor."""
+
+    name: str
+    method: str
+    module: str
+    tolerance: Tolerance
+    claim: float  # omnipbc is claimed to be at least this many times faster
+
+
+@dataclass
+class Case:
+    """A scenario file and its peers."""
+
+    file: str
+    peers: list[Peer] = field(default_factory=list)
+
+
+CASES = (
+    Case(
+        "scenarios/paper-circle-nominal.toml",
+        [
+            Peer(
+                "plain-python-rk4",
+                "eq. (5), RK4 at plant.step (1 ms), floats and math only",
+                "nominal_rk4",
+                SAME_METHOD,
+                100.0,
+            ),
+            Peer(
+                "scipy-dop853",
+                "eq. (5), solve_ivp DOP853 per sample, rtol 1e-10, atol 1e-12",
+                "nominal_scipy",
+                ACCURATE,
+                300.0,
+            ),
+        ],
+    ),
+    Case(
+        "scenarios/paper-circle.toml",
+        [
+            Peer(
+                "scipy-dop853-events",
+                "per-wheel switched plant, DOP853 with terminal events, rtol 1e-10, atol 1e-12",
+                "switched_scipy",
+                ACCURATE,
+                300.0,
+            ),
+        ],
+    ),
+)
+
+
+def relative_difference(a: float, b: float) -> float:
+    """|a - b| / max(|a|, |b|), 0 when both are 0."""
+    scale = max(abs(a), abs(b))
+    return 0.0 if scale == 0.0 else abs(a - b) / scale
+
+
+def compare_metrics(reference: dict, peer: dict, tol: Tolerance) -> dict:
+    """Compares a peer's metrics with omnipbc's metrics.json; returns the rows and `agree`.
+
+    Every contract key at the top level and in every window (`samples` must be equal); with
+    contact switches, their number, the count per wheel and each instant.
+    """
+    rows = []
+    problems = []
+
+    def number(where: str, key: str, ref: float, got: float):
+        diff = abs(got - ref)
+        ok = diff <= tol.rel * max(abs(ref), abs(got)) + tol.abs_
+        rows.append(
+            {
+                "metric": f"{where}{key}",
+                "omnipbc": ref,
+                "peer": got,
+                "rel_diff": relative_difference(ref, got),
+                "abs_diff": diff,
+                "agree": ok,
+            }
+        )
+        if not ok:
+            problems.append(f"{where}{key}: omnipbc {ref!r}, peer {got!r}")
+
+    def exact(where: str, key: str, ref, got):
+        ok = ref == got
+        rows.append({"metric": f"{where}{key}", "omnipbc": ref, "peer": got, "agree": ok})
+        if not ok:
+            problems.append(f"{where}{key}: omnipbc {ref!r}, peer {got!r}")
+
+    blocks = [("", reference, peer)]
+    ref_windows = reference.get("windows", [])
+    peer_windows = peer.get("windows", [])
+    exact("", "windows", len(ref_windows), len(peer_windows))
+    for j, (rw, pw) in enumerate(zip(ref_windows, peer_windows)):
+        blocks.append((f"windows[{j}].", rw, pw))
+    for where, ref, got in blocks:
+        exact(where, "samples", ref["samples"], got["samples"])
+        for key in CONTRACT_KEYS:
+            number(where, key, ref[key], got[key])
+
+    if "contact_switches" in peer:
+        exact("", "contact_switches", reference.get("contact_switches"), peer["contact_switches"])
+        ref_c = reference.get("contact") or {}
+        got_c = peer["contact"]
+        exact("contact.", "switch_count", ref_c.get("switch_count"), got_c["switch_count"])
+        worst = 0.0
+        for wheel, (rt, pt) in enumerate(
+            zip(ref_c.get("switch_times_s", []), got_c["switch_times_s"])
+        ):
+            for a, b in zip(rt, pt):
+                worst = max(worst, abs(a - b))
+        ok = worst <= tol.switch_time_s
+        rows.append(
+            {
+                "metric": "contact.switch_times_s",
+                "omnipbc": None,
+                "peer": None,
+                "abs_diff": worst,
+                "agree": ok,
+            }
+        )
+        if not ok:
+            problems.append(f"contact.switch_times_s: instants differ by up to {worst} s")
+
+    return {"agree": not problems, "problems": problems, "rows": rows}
+
+
+def worst_relative_difference(rows: list[dict], tol: dict) -> float:
+    """The largest relative difference among the metrics above the absolute floor.
+
+    Metrics whose size is below `abs / rel` (round-off values such as a heading error of
+    1e-17 rad while the heading is held) are judged by the absolute floor and left out here.
+    """
+    floor = tol["abs"] / tol["rel"]
+    diffs = [
+        r["rel_diff"]
+        for r in rows
+        if "rel_diff" in r and max(abs(r["omnipbc"]), abs(r["peer"])) >= floor
+    ]
+    return max(diffs, default=0.0)
+
+
+def meets_claim(ratio: float, claim: float) -> bool:
+    """Whether a measured ratio (peer time / omnipbc time) reaches the claimed factor."""
+    return math.isfinite(ratio) and ratio >= claim
+
+
+def _timed_process(cmd: list[str]) -> tuple[float, float]:
+    """Runs cmd; returns (wall s, CPU s of the child: user + system). Raises on failure."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    start = time.perf_counter()
+    proc = subprocess.run(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    wall = time.perf_counter() - start
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    if proc.returncode != 0:
+        raise RuntimeError(f"`{' '.join(cmd)}` exited {proc.returncode}:\n{proc.stderr}")
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    return wall, cpu
+
+
+def time_omnipbc(binary: str, file: str, sc: scn.Scenario, args, work: Path) -> dict:
+    """Times `omnipbc sweep` (identical runs, one thread, no plots) and `omnipbc run`.
+
+    Returns the timings and the metrics.json of one run. The sweep's rows must all equal that
+    run's metrics (the runs are identical), else RuntimeError.
+    """
+    kp0 = sc.kp[0]
+    sweep_walls, sweep_cpus = [], []
+    for i in range(args.repeat):
+        out = work / f"{sc.name}-sweep-{i}"
+        wall, cpu = _timed_process(
+            [
+                binary,
+                "sweep",
+                file,
+                "--set",
+                f"controller.kp[0]={kp0!r}..{kp0!r}:{args.sweep_runs}",
+                "--threads",
+                "1",
+                "--no-plots",
+                "--out",
+                str(out),
+            ]
+        )
+        sweep_walls.append(wall / args.sweep_runs)
+        sweep_cpus.append(cpu / args.sweep_runs)
+    run_walls, run_cpus = [], []
+    for i in range(args.process_runs):
+        out = work / f"{sc.name}-run-{i}"
+        wall, cpu = _timed_process([binary, "run", file, "--no-plots", "--out", str(out)])
+        run_walls.append(wall)
+        run_cpus.append(cpu)
+    metrics = json.loads((work / f"{sc.name}-run-0" / "metrics.json").read_text())
+    results = (work / f"{sc.name}-sweep-0" / "results.csv").read_text().splitlines()
+    header = results[0].split(",")
+    col = header.index("max_translation_error_m")
+    values = {float(line.split(",")[col]) for line in results[1:]}
+    if len(results) - 1 != args.sweep_runs or values != {metrics["max_translation_error_m"]}:
+        raise RuntimeError(
+            f"{file}: the sweep's {len(results) - 1} rows do not all hold the run's "
+            f"max_translation_error_m {metrics['max_translation_error_m']!r}: {sorted(values)}"
+        )
+    return {
+        "sweep_runs": args.sweep_runs,
+        "sweep_per_run_s": statistics.median(sweep_walls),
+        "sweep_per_run_all_s": sweep_walls,
+        "sweep_per_run_cpu_s": statistics.median(sweep_cpus),
+        "run_process_s": statistics.median(run_walls),
+        "run_process_all_s": run_walls,
+        "run_process_cpu_s": statistics.median(run_cpus),
+        "metrics": metrics,
+    }
+
+
+def time_peer(peer: Peer, sc: scn.Scenario, repeat: int) -> dict:
+    """Runs the peer `repeat` times in this process; median wall and CPU time, and its metrics."""
+    module = __import__(peer.module)
+    walls, cpus, result = [], [], None
+    for _ in range(repeat):
+        c0, w0 = time.process_time(), time.perf_counter()
+        result = module.run(sc)
+        walls.append(time.perf_counter() - w0)
+        cpus.append(time.process_time() - c0)
+    return {
+        "time_s": statistics.median(walls),
+        "time_all_s": walls,
+        "cpu_s": statistics.median(cpus),
+        "metrics": result,
+    }
+
+
+def versions() -> dict:
+    """Python, NumPy and SciPy versions of this run."""
+    out = {"python": platform.python_version()}
+    for name in ("numpy", "scipy"):
+        try:
+            out[name] = __import__(name).__version__
+        except ImportError:
+            out[name] = None
+    return out
+
+
+def _fmt_time(s: float) -> str:
+    return f"{s * 1e3:.2f} ms" if s < 1.0 else f"{s:.3f} s"
+
+
+def table(report: dict) -> str:
+    """The report as a Markdown table (one row per peer)."""
+    lines = [
+        "| scenario | peer | omnipbc per run (sweep) | omnipbc `run` process | peer | ratio "
+        "(CPU ratio) | claim | rel. diff max_translation / max_heading | worst rel. diff "
+        "(metrics above the floor) | "
+        "agree |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    for case in report["cases"]:
+        o = case["omnipbc"]
+        for p in case["peers"]:
+            rel = {r["metric"]: r.get("rel_diff") for r in p["agreement"]["rows"]}
+            worst = worst_relative_difference(p["agreement"]["rows"], p["tolerance"])
+            claim = f">= {p['claim']:g}x ({'met' if p['meets_claim'] else 'NOT met'})"
+            lines.append(
+                f"| {case['scenario']} | {p['peer']} | {_fmt_time(o['sweep_per_run_s'])} | "
+                f"{_fmt_time(o['run_process_s'])} | {_fmt_time(p['time_s'])} | "
+                f"{p['ratio']:.0f}x ({p['cpu_ratio']:.0f}x) | {claim} | "
+                f"{rel[HEADLINE_KEYS[0]]:.1e} / {rel[HEADLINE_KEYS[1]]:.1e} | {worst:.1e} | "
+                f"{'yes' if p['agreement']['agree'] else 'NO'} |"
+            )
+    return "\n".join(lines)
+
+
+def parse_args(argv: list[str]) -> argparse.Namespace:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--omnipbc", required=True, help="the omnipbc binary to time")
+    ap.add_argument("--repeat", type=int, default=3, help="sweeps and peer runs; median (3)")
+    ap.add_argument("--sweep-runs", type=int, default=40, help="identical runs per sweep (40)")
+    ap.add_argument(
+        "--process-runs", type=int, default=5, help="whole `omnipbc run` processes; median (5)"
+    )
+    ap.add_argument(
+        "--quick",
+        action="store_true",
+        help="CI: 1 repeat, 4 sweep runs, 1 process run (still checks agreement)",
+    )
+    ap.add_argument("--json", metavar="FILE", help="also write the report as JSON to FILE")
+    ap.add_argument(
+        "--scenario",
+        action="append",
+        metavar="NAME",
+        help="only this scenario (file stem, e.g. paper-circle); repeatable",
+    )
+    args = ap.parse_args(argv)
+    if args.quick:
+        args.repeat, args.sweep_runs, args.process_runs = 1, 4, 1
+    for key in ("repeat", "sweep_runs", "process_runs"):
+        if getattr(args, key) < 1:
+            ap.error(f"--{key.replace('_', '-')} must be at least 1, found {getattr(args, key)}")
+    return args
+
+
+def main(argv: list[str]) -> int:
+    args = parse_args(argv)
+    if not os.access(args.omnipbc, os.X_OK):
+        print(f"compare.py: --omnipbc {args.omnipbc}: not an executable file", file=sys.stderr)
+        return 2
+    cases = [c for c in CASES if not args.scenario or Path(c.file).stem in args.scenario]
+    if args.scenario and len(cases) != len(set(args.scenario)):
+        known = ", ".join(Path(c.file).stem for c in CASES)
+        print(f"compare.py: --scenario {args.scenario}: expected some of {known}", file=sys.stderr)
+        return 2
+    report = {
+        "date_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+        "machine": platform.machine(),
+        "cpus": os.cpu_count(),
+        "load_average_before": list(os.getloadavg()),
+        "versions": versions(),
+        "omnipbc": args.omnipbc,
+        "repeat": args.repeat,
+        "cases": [],
+    }
+    with tempfile.TemporaryDirectory(prefix="omnipbc-peers-") as tmp:
+        for case in cases:
+            file = str(ROOT / case.file)
+            try:
+                sc = scn.load(file)
+            except scn.ScenarioError as err:
+                print(f"compare.py: {err}", file=sys.stderr)
+                return 2
+            print(f"== {case.file}: omnipbc", file=sys.stderr)
+            o = time_omnipbc(args.omnipbc, file, sc, args, Path(tmp))
+            entry = {"scenario": sc.name, "file": case.file, "omnipbc": o, "peers": []}
+            for peer in case.peers:
+                print(f"== {case.file}: {peer.name}", file=sys.stderr)
+                p = time_peer(peer, sc, args.repeat)
+                agreement = compare_metrics(o["metrics"], p["metrics"], peer.tolerance)
+                ratio = p["time_s"] / o["sweep_per_run_s"]
+                entry["peers"].append(
+                    {
+                        "peer": peer.name,
+                        "method": peer.method,
+                        "time_s": p["time_s"],
+                        "time_all_s": p["time_all_s"],
+                        "cpu_s": p["cpu_s"],
+                        "ratio": ratio,
+                        "cpu_ratio": p["cpu_s"] / o["sweep_per_run_cpu_s"],
+                        "ratio_vs_process": p["time_s"] / o["run_process_s"],
+                        "claim": peer.claim,
+                        "meets_claim": meets_claim(ratio, peer.claim),
+                        "tolerance": {
+                            "rel": peer.tolerance.rel,
+                            "abs": peer.tolerance.abs_,
+                            "switch_time_s": peer.tolerance.switch_time_s,
+                            "why": peer.tolerance.why,
+                        },
+                        "agreement": agreement,
+                        "worst_rel_diff_above_floor": worst_relative_difference(
+                            agreement["rows"],
+                            {"rel": peer.tolerance.rel, "abs": peer.tolerance.abs_},
+                        ),
+                        "metrics": p["metrics"],
+                    }
+                )
+            report["cases"].append(entry)
+    report["load_average_after"] = list(os.getloadavg())
+    report["agree"] = all(p["agreement"]["agree"] for c in report["cases"] for p in c["peers"])
+
+    print(table(report))
+    la0, la1 = report["load_average_before"], report["load_average_after"]
+    print(
+        f"\nload average (1, 5, 15 min): before {la0[0]:.2f} {la0[1]:.2f} {la0[2]:.2f}, "
+        f"after {la1[0]:.2f} {la1[1]:.2f} {la1[2]:.2f}; {report['cpus']} CPUs; "
+        f"repeat {args.repeat}, sweep of {args.sweep_runs} runs, {args.process_runs} process runs; "
+        + ", ".join(f"{k} {v}" for k, v in report["versions"].items())
+    )
+    if args.json:
+        # Written beside the target and renamed: the file is complete or absent.
+        target = Path(args.json)
+        partial = target.with_name(target.name + ".tmp-peers")
+        partial.write_text(json.dumps(report, indent=2) + "\n")
+        partial.replace(target)
+    for case in report["cases"]:
+        for p in case["peers"]:
+            for problem in p["agreement"]["problems"]:
+                print(f"DISAGREE {case['scenario']} {p['peer']}: {problem}", file=sys.stderr)
+    if not report["agree"]:
+        return 1
+    print("metrics agree: every peer within its tolerance (bench/peers/README.md)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))

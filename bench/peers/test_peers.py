@@ -1,0 +1,220 @@
+"""Tests of the peers and of the agreement check (python -m unittest discover bench/peers).
+
+Expected values come from the paper's formulas and the documented model (docs/model.md), from
+an identity (the per-wheel plant with equal contact radii is eq. 5), or from the two peers
+checking each other; none from omnipbc. Each verdict the harness reports (`agree`,
+`meets_claim`) has a test in which it comes out false.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import tempfile
+import unittest
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent.parent
+sys.path.insert(0, str(HERE))
+
+import compare  # noqa: E402
+import nominal_rk4  # noqa: E402
+import nominal_scipy  # noqa: E402
+import scenario as scn  # noqa: E402
+import switched_scipy  # noqa: E402
+
+NOMINAL = ROOT / "scenarios" / "paper-circle-nominal.toml"
+SWITCHED = ROOT / "scenarios" / "paper-circle.toml"
+
+
+class Variants:
+    """Scenario files made from the examples by exact text substitutions (each must apply)."""
+
+    def __init__(self):
+        self._dir = tempfile.TemporaryDirectory(prefix="omnipbc-peers-test-")
+        self._n = 0
+
+    def make(self, base: Path, substitutions: dict[str, str]) -> scn.Scenario:
+        text = base.read_text()
+        for old, new in substitutions.items():
+            if text.count(old) != 1:
+                raise AssertionError(f"{base}: `{old}` occurs {text.count(old)} times, not once")
+            text = text.replace(old, new)
+        self._n += 1
+        path = Path(self._dir.name) / f"variant-{self._n}.toml"
+        path.write_text(text)
+        return scn.load(str(path))
+
+    def close(self):
+        self._dir.cleanup()
+
+
+# The nominal scenario shortened to 3 s with the heading ramp from 1 s (both regimes).
+SHORT = {
+    "duration = 30.0": "duration = 3.0",
+    "start = 10.0": "start = 1.0",
+    "windows = [[0.0, 10.0], [10.0, 30.0]]": "windows = [[0.0, 1.0], [1.0, 3.0]]",
+}
+
+
+class LoaderTest(unittest.TestCase):
+    def setUp(self):
+        self.v = Variants()
+
+    def tearDown(self):
+        self.v.close()
+
+    def test_a_key_the_peers_do_not_model_is_refused_with_file_and_key(self):
+        with self.assertRaises(scn.ScenarioError) as ctx:
+            self.v.make(NOMINAL, {"gear_ratio = 185.7": "gear_ratio = 185.7\nvoltage_limit = 12.0"})
+        msg = str(ctx.exception)
+        self.assertIn("variant-1.toml", msg)
+        self.assertIn("`robot.motor.voltage_limit`", msg)
+
+    def test_another_controller_is_refused(self):
+        with self.assertRaises(scn.ScenarioError) as ctx:
+            self.v.make(NOMINAL, {'kind = "passivity"': 'kind = "pd-plus"'})
+        self.assertIn("`controller.kind`", str(ctx.exception))
+        self.assertIn("'pd-plus'", str(ctx.exception))
+
+    def test_damping_from_the_speed_constant_matches_the_documented_values(self):
+        # docs/model.md: D_xx = 145.247, D_thth = 10.653 at 328 rpm/V; 144.428, 10.593 at 330.
+        for speed, d_xy, d_th in ((328.0, 145.247, 10.653), (330.0, 144.428, 10.593)):
+            sc = self.v.make(NOMINAL, {"speed_constant = 328.0": f"speed_constant = {speed}"})
+            self.assertAlmostEqual(1.5 * sc.beta1 / sc.beta2, d_xy, places=3)
+            self.assertAlmostEqual(3.0 * sc.beta1 * sc.contact_radius**2 / sc.beta2, d_th, places=3)
+            self.assertAlmostEqual(sc.back_emf, 60.0 / (2.0 * math.pi * speed), places=15)
+
+    def test_heading_error_is_wrapped_to_minus_pi_exclusive_pi_inclusive(self):
+        self.assertEqual(scn.wrap_angle(math.pi), math.pi)
+        self.assertEqual(scn.wrap_angle(-math.pi), math.pi)
+        self.assertAlmostEqual(scn.wrap_angle(1.5 * math.pi), -0.5 * math.pi, places=15)
+        self.assertAlmostEqual(scn.wrap_angle(-0.25), -0.25, places=15)
+
+
+class PeersTest(unittest.TestCase):
+    def setUp(self):
+        self.v = Variants()
+
+    def tearDown(self):
+        self.v.close()
+
+    def test_plain_rk4_and_scipy_agree_on_eq_5(self):
+        sc = self.v.make(NOMINAL, SHORT)
+        rk4 = nominal_rk4.run(sc)
+        ref = nominal_scipy.run(sc, rtol=1e-12, atol=1e-14)
+        result = compare.compare_metrics(ref, rk4, compare.ACCURATE)
+        self.assertTrue(result["agree"], result["problems"])
+        self.assertEqual(rk4["samples"], 301)
+        self.assertEqual([w["samples"] for w in rk4["windows"]], [101, 201])
+
+    def test_per_wheel_plant_with_equal_contact_radii_is_eq_5(self):
+        # With D_in = D_out = L_0 the per-wheel body equation divided by beta2 is eq. (3),
+        # i.e. eq. (5) in the world frame: the switched peer must reproduce the nominal one
+        # although its wheels still switch (between equal radii).
+        l0 = "contact_radius = 0.1915"
+        radii = {
+            "contact_radius_inner = 0.147   # D_in, m\n": l0 + "\n",
+            "contact_radius_outer = 0.236   # D_out, m\n": "",
+        }
+        nominal = self.v.make(NOMINAL, {**SHORT, **radii})
+        wheels = self.v.make(SWITCHED, {**SHORT, **radii})
+        a = nominal_scipy.run(nominal, rtol=1e-12, atol=1e-14)
+        b = switched_scipy.run(wheels, rtol=1e-12, atol=1e-14)
+        self.assertGreater(b["contact_switches"], 0)
+        tight = compare.Tolerance(rel=1e-9, abs_=1e-12)
+        result = compare.compare_metrics(
+            a, {k: v for k, v in b.items() if "contact" not in k}, tight
+        )
+        self.assertTrue(result["agree"], result["problems"])
+
+    def test_switched_contact_changes_the_result(self):
+        # The check is not blind to the plant: the switched radii change the rotating part.
+        sc_nom = self.v.make(NOMINAL, SHORT)
+        sc_sw = self.v.make(SWITCHED, SHORT)
+        a = nominal_scipy.run(sc_nom)
+        b = switched_scipy.run(sc_sw)
+        result = compare.compare_metrics(
+            a, {k: v for k, v in b.items() if "contact" not in k}, compare.ACCURATE
+        )
+        self.assertFalse(result["agree"])
+
+
+class AgreementTest(unittest.TestCase):
+    def setUp(self):
+        self.v = Variants()
+        self.sc = self.v.make(NOMINAL, SHORT)
+        self.base = nominal_rk4.run(self.sc)
+
+    def tearDown(self):
+        self.v.close()
+
+    def perturbed(self, key: str, factor: float) -> dict:
+        out = {**self.base, "windows": [dict(w) for w in self.base["windows"]]}
+        out[key] *= factor
+        return out
+
+    def test_identical_metrics_agree(self):
+        self.assertTrue(compare.compare_metrics(self.base, self.base, compare.SAME_METHOD)["agree"])
+
+    def test_a_difference_above_the_tolerance_disagrees_and_names_the_key(self):
+        result = compare.compare_metrics(
+            self.base, self.perturbed("max_heading_error_rad", 1 + 2e-6), compare.ACCURATE
+        )
+        self.assertFalse(result["agree"])
+        self.assertEqual(len(result["problems"]), 1)
+        self.assertIn("max_heading_error_rad", result["problems"][0])
+
+    def test_a_difference_below_the_tolerance_agrees(self):
+        result = compare.compare_metrics(
+            self.base, self.perturbed("max_heading_error_rad", 1 + 5e-7), compare.ACCURATE
+        )
+        self.assertTrue(result["agree"], result["problems"])
+
+    def test_the_papers_printed_damping_is_told_apart(self):
+        # 330 rpm/V (the constant that reproduces the printed D) against 328 (the text's):
+        # a 0.6 % change of D must be far outside the tolerance.
+        other = self.v.make(NOMINAL, {**SHORT, "speed_constant = 328.0": "speed_constant = 330.0"})
+        result = compare.compare_metrics(self.base, nominal_rk4.run(other), compare.ACCURATE)
+        self.assertFalse(result["agree"])
+
+    def test_contact_switches_must_match_in_number_count_and_instant(self):
+        ref = {
+            **self.base,
+            "contact_switches": 2,
+            "contact": {"switch_count": [1, 1, 0], "switch_times_s": [[0.5], [0.7], []]},
+        }
+        same = {
+            **ref,
+            "contact": {"switch_count": [1, 1, 0], "switch_times_s": [[0.5 + 5e-9], [0.7], []]},
+        }
+        self.assertTrue(compare.compare_metrics(ref, same, compare.ACCURATE)["agree"])
+        late = {
+            **ref,
+            "contact": {"switch_count": [1, 1, 0], "switch_times_s": [[0.5 + 2e-8], [0.7], []]},
+        }
+        fewer = {**ref, "contact_switches": 1}
+        moved = {
+            **ref,
+            "contact": {"switch_count": [2, 0, 0], "switch_times_s": [[0.5, 0.7], [], []]},
+        }
+        for bad, what in (
+            (late, "switch_times_s"),
+            (fewer, "contact_switches"),
+            (moved, "switch_count"),
+        ):
+            result = compare.compare_metrics(ref, bad, compare.ACCURATE)
+            self.assertFalse(result["agree"], what)
+            self.assertTrue(any(what in p for p in result["problems"]), result["problems"])
+
+
+class ClaimTest(unittest.TestCase):
+    def test_meets_claim(self):
+        self.assertTrue(compare.meets_claim(300.0, 300.0))
+        self.assertFalse(compare.meets_claim(299.9, 300.0))
+        self.assertFalse(compare.meets_claim(float("nan"), 300.0))
+
+
+if __name__ == "__main__":
+    unittest.main()
