@@ -48,6 +48,8 @@ CONTRACT_KEYS = (
     "max_abs_voltage_v",
 )
 HEADLINE_KEYS = ("max_translation_error_m", "max_heading_error_rad")
+# Metrics smaller than this (m, rad, V) are left out of the reported worst relative difference.
+SIGNIFICANT = 1e-6
 
 
 @dataclass(frozen=True)
@@ -72,12 +74,12 @@ SAME_METHOD = Tolerance(
 # An accurate reference against omnipbc's RK4 at 1 ms: omnipbc's truncation error dominates.
 ACCURATE = Tolerance(
     rel=1e-6,
-    abs_=1e-9,
+    abs_=1e-11,
     switch_time_s=1e-8,
     why=(
-        "DOP853 at rtol 1e-10 is within 1.1e-11 of itself at rtol 1e-13; omnipbc's RK4 at 1 ms "
-        "is 4.8e-9 (nominal) and 4.2e-9 (switched) from it and converges to it at fourth order, "
-        "so 1e-6 leaves a margin of 200 over the largest difference seen"
+        "DOP853 at rtol 1e-10 is within 1.5e-10 of itself at rtol 1e-13; omnipbc's RK4 at 1 ms "
+        "is 4.8e-9 (nominal) and 4.2e-9 (switched) from it and converges to it at fourth order "
+        "(bench/peers/tolerance.py), so 1e-6 leaves a margin of 200 over the largest difference"
     ),
 )
 
@@ -184,15 +186,15 @@ def compare_metrics(reference: dict, peer: dict, tol: Tolerance) -> dict:
         for key in CONTRACT_KEYS:
             number(where, key, ref[key], got[key])
 
-    if "contact_switches" in peer:
-        exact("", "contact_switches", reference.get("contact_switches"), peer["contact_switches"])
+    if "contact" in peer or "contact" in reference:
+        exact(
+            "", "contact_switches", reference.get("contact_switches"), peer.get("contact_switches")
+        )
         ref_c = reference.get("contact") or {}
-        got_c = peer["contact"]
-        exact("contact.", "switch_count", ref_c.get("switch_count"), got_c["switch_count"])
+        got_c = peer.get("contact") or {}
+        exact("contact.", "switch_count", ref_c.get("switch_count"), got_c.get("switch_count"))
         worst = 0.0
-        for wheel, (rt, pt) in enumerate(
-            zip(ref_c.get("switch_times_s", []), got_c["switch_times_s"])
-        ):
+        for rt, pt in zip(ref_c.get("switch_times_s", []), got_c.get("switch_times_s", [])):
             for a, b in zip(rt, pt):
                 worst = max(worst, abs(a - b))
         ok = worst <= tol.switch_time_s
@@ -211,13 +213,13 @@ def compare_metrics(reference: dict, peer: dict, tol: Tolerance) -> dict:
     return {"agree": not problems, "problems": problems, "rows": rows}
 
 
-def worst_relative_difference(rows: list[dict], tol: dict) -> float:
-    """The largest relative difference among the metrics above the absolute floor.
+def worst_relative_difference(rows: list[dict], floor: float = SIGNIFICANT) -> float:
+    """The largest relative difference among the metrics of size `floor` or more.
 
-    Metrics whose size is below `abs / rel` (round-off values such as a heading error of
-    1e-17 rad while the heading is held) are judged by the absolute floor and left out here.
+    Smaller metrics are round-off values (the heading error while the heading is held is
+    1e-17 rad): their relative difference means nothing, and the tolerance's absolute part
+    judges them.
     """
-    floor = tol["abs"] / tol["rel"]
     diffs = [
         r["rel_diff"]
         for r in rows
@@ -335,7 +337,7 @@ def table(report: dict) -> str:
     lines = [
         "| scenario | peer | omnipbc per run (sweep) | omnipbc `run` process | peer | ratio "
         "(CPU ratio) | claim | rel. diff max_translation / max_heading | worst rel. diff "
-        "(metrics above the floor) | "
+        "(metrics >= 1e-6) | "
         "agree |",
         "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
@@ -343,7 +345,7 @@ def table(report: dict) -> str:
         o = case["omnipbc"]
         for p in case["peers"]:
             rel = {r["metric"]: r.get("rel_diff") for r in p["agreement"]["rows"]}
-            worst = worst_relative_difference(p["agreement"]["rows"], p["tolerance"])
+            worst = worst_relative_difference(p["agreement"]["rows"])
             claim = f">= {p['claim']:g}x ({'met' if p['meets_claim'] else 'NOT met'})"
             lines.append(
                 f"| {case['scenario']} | {p['peer']} | {_fmt_time(o['sweep_per_run_s'])} | "
@@ -439,10 +441,7 @@ def main(argv: list[str]) -> int:
                             "why": peer.tolerance.why,
                         },
                         "agreement": agreement,
-                        "worst_rel_diff_above_floor": worst_relative_difference(
-                            agreement["rows"],
-                            {"rel": peer.tolerance.rel, "abs": peer.tolerance.abs_},
-                        ),
+                        "worst_rel_diff": worst_relative_difference(agreement["rows"]),
                         "metrics": p["metrics"],
                     }
                 )

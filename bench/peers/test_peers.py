@@ -199,7 +199,9 @@ class AgreementTest(unittest.TestCase):
             **ref,
             "contact": {"switch_count": [2, 0, 0], "switch_times_s": [[0.5, 0.7], [], []]},
         }
+        missing = {k: v for k, v in ref.items() if not k.startswith("contact")}
         for bad, what in (
+            (missing, "contact_switches"),
             (late, "switch_times_s"),
             (fewer, "contact_switches"),
             (moved, "switch_count"),
