@@ -19,7 +19,6 @@ Run with `python3 bench/peers/nominal_rk4.py FILE.toml`: prints the metrics as J
 
 from __future__ import annotations
 
-import json
 import math
 import sys
 
@@ -54,9 +53,13 @@ def run(sc: scn.Scenario) -> dict:
         )
     h = ts / substeps
     inv_3l2 = 1.0 / (3.0 * l0 * l0)
+    hh = 0.5 * h
+    h6 = h / 6.0
 
-    def accel(th, xd, yd, thd, fx, fy, fth):
-        """eq. (5): q'' = M^-1 (B u - (C + D) q'), with F = B_0 u in the body frame."""
+    def accel(th, v, f):
+        """eq. (5): q'' = M^-1 (B u - (C + D) q') at heading th, velocity v = q', F = B_0 u."""
+        xd, yd, thd = v
+        fx, fy, fth = f
         c, s = math.cos(th), math.sin(th)
         bux = c * fx - s * fy
         buy = s * fx + c * fy
@@ -93,40 +96,16 @@ def run(sc: scn.Scenario) -> dict:
         fx = -0.5 * (u1 + u2) + u3
         fy = SQRT3_2 * (u1 - u2)
         fth = l0 * (u1 + u2 + u3)
+        f = (fx, fy, fth)
         for _ in range(substeps):
-            a1 = accel(th, xd, yd, thd, fx, fy, fth)
-            hh = 0.5 * h
-            a2 = accel(
-                th + hh * thd,
-                xd + hh * a1[0],
-                yd + hh * a1[1],
-                thd + hh * a1[2],
-                fx,
-                fy,
-                fth,
-            )
+            v1 = (xd, yd, thd)
+            a1 = accel(th, v1, f)
             v2 = (xd + hh * a1[0], yd + hh * a1[1], thd + hh * a1[2])
-            a3 = accel(
-                th + hh * v2[2],
-                xd + hh * a2[0],
-                yd + hh * a2[1],
-                thd + hh * a2[2],
-                fx,
-                fy,
-                fth,
-            )
+            a2 = accel(th + hh * v1[2], v2, f)
             v3 = (xd + hh * a2[0], yd + hh * a2[1], thd + hh * a2[2])
-            a4 = accel(
-                th + h * v3[2],
-                xd + h * a3[0],
-                yd + h * a3[1],
-                thd + h * a3[2],
-                fx,
-                fy,
-                fth,
-            )
+            a3 = accel(th + hh * v2[2], v3, f)
             v4 = (xd + h * a3[0], yd + h * a3[1], thd + h * a3[2])
-            h6 = h / 6.0
+            a4 = accel(th + h * v3[2], v4, f)
             x += h6 * (xd + 2.0 * v2[0] + 2.0 * v3[0] + v4[0])
             y += h6 * (yd + 2.0 * v2[1] + 2.0 * v3[1] + v4[1])
             th += h6 * (thd + 2.0 * v2[2] + 2.0 * v3[2] + v4[2])
@@ -136,18 +115,5 @@ def run(sc: scn.Scenario) -> dict:
     return scn.metrics(sc, rows)
 
 
-def main(argv: list[str]) -> int:
-    if len(argv) != 2:
-        print("usage: nominal_rk4.py FILE.toml", file=sys.stderr)
-        return 2
-    try:
-        sc = scn.load(argv[1])
-        print(json.dumps(run(sc), indent=2))
-    except scn.ScenarioError as err:
-        print(f"error: {err}", file=sys.stderr)
-        return 2
-    return 0
-
-
 if __name__ == "__main__":
-    sys.exit(main(sys.argv))
+    sys.exit(scn.cli(sys.argv, run))

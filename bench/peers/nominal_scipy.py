@@ -18,7 +18,6 @@ Run with `python3 bench/peers/nominal_scipy.py FILE.toml [RTOL [ATOL]]`: prints 
 
 from __future__ import annotations
 
-import json
 import math
 import sys
 
@@ -48,26 +47,50 @@ def world_from_body(theta: float) -> np.ndarray:
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
+class Controller:
+    """eq. (11) on the nominal model: u = B^-1 (M q_d'' + (C(theta') + D) q_d' - K_p e).
+
+    C is evaluated at the measured theta' (the only velocity the law reads); B^-1 by
+    numpy.linalg.solve. The per-wheel peer uses the same law (Remark 3: it knows only L_0).
+    """
+
+    def __init__(self, sc: scn.Scenario):
+        b0, b1, b2 = sc.beta0, sc.beta1, sc.beta2
+        l0 = sc.contact_radius
+        self.m = np.diag([1.5 * b0 + sc.mass, 1.5 * b0 + sc.mass, 3.0 * b0 * l0**2 + sc.inertia])
+        self.m /= b2
+        self.d = np.diag([1.5 * b1, 1.5 * b1, 3.0 * b1 * l0**2]) / b2
+        self.c_coef = 1.5 * b0 / b2
+        self.b_body = body_input(l0)
+        self.kp = np.diag(sc.kp)
+        self.reference = sc.reference
+
+    def coriolis_damping(self, theta_dot: float) -> np.ndarray:
+        """C(theta') + D of eq. (5)."""
+        return self.c_coef * theta_dot * J + self.d
+
+    def update(self, t: float, q: np.ndarray, theta_dot: float):
+        """(e, u) at t_k from the measured pose q and rate theta'."""
+        q_d, q_d_dot, q_d_ddot = (np.array(v) for v in self.reference.sample(t))
+        e = q - q_d
+        tau = self.m @ q_d_ddot + self.coriolis_damping(theta_dot) @ q_d_dot - self.kp @ e
+        return e, np.linalg.solve(world_from_body(q[2]) @ self.b_body, tau)
+
+
 def run(sc: scn.Scenario, rtol: float = RTOL, atol: float = ATOL) -> dict:
     """Simulates the scenario and returns its metrics (the contract's keys, with windows)."""
     if sc.model != "nominal":
         raise scn.ScenarioError(
             f"{sc.path}: key `plant.model` is {sc.model!r}; this peer models 'nominal' (eq. 5) only"
         )
-    b0, b1, b2 = sc.beta0, sc.beta1, sc.beta2
-    l0 = sc.contact_radius
-    m_mat = np.diag([1.5 * b0 + sc.mass, 1.5 * b0 + sc.mass, 3.0 * b0 * l0**2 + sc.inertia]) / b2
-    m_diag = np.diag(m_mat).copy()
-    d_mat = np.diag([1.5 * b1, 1.5 * b1, 3.0 * b1 * l0**2]) / b2
-    c_coef = 1.5 * b0 / b2
-    b_body = body_input(l0)
-    kp = np.diag(sc.kp)
+    ctrl = Controller(sc)
+    m_diag = np.diag(ctrl.m).copy()
+    b_body = ctrl.b_body
 
     def rhs(_t, s, u):
         qd = s[3:]
         bu = world_from_body(s[2]) @ (b_body @ u)
-        cd = c_coef * qd[2] * J + d_mat
-        return np.concatenate((qd, (bu - cd @ qd) / m_diag))
+        return np.concatenate((qd, (bu - ctrl.coriolis_damping(qd[2]) @ qd) / m_diag))
 
     s = np.array([*sc.pose0, *sc.velocity0], dtype=float)
     ts = sc.sample_time
@@ -75,12 +98,7 @@ def run(sc: scn.Scenario, rtol: float = RTOL, atol: float = ATOL) -> dict:
     rows = []
     for k in range(n + 1):
         t = k * ts
-        q_d, q_d_dot, q_d_ddot = (np.array(v) for v in sc.reference.sample(t))
-        q, q_dot = s[:3], s[3:]
-        e = q - q_d
-        cd = c_coef * q_dot[2] * J + d_mat
-        tau = m_mat @ q_d_ddot + cd @ q_d_dot - kp @ e  # eq. (11) before B^-1
-        u = np.linalg.solve(world_from_body(q[2]) @ b_body, tau)
+        e, u = ctrl.update(t, s[:3], s[5])
         rows.append((t, e[0], e[1], e[2], u[0], u[1], u[2]))
         if k == n:
             break
@@ -91,20 +109,5 @@ def run(sc: scn.Scenario, rtol: float = RTOL, atol: float = ATOL) -> dict:
     return scn.metrics(sc, [tuple(float(v) for v in r) for r in rows])
 
 
-def main(argv: list[str]) -> int:
-    if len(argv) not in (2, 3, 4):
-        print("usage: nominal_scipy.py FILE.toml [RTOL [ATOL]]", file=sys.stderr)
-        return 2
-    rtol = float(argv[2]) if len(argv) > 2 else RTOL
-    atol = float(argv[3]) if len(argv) > 3 else ATOL
-    try:
-        sc = scn.load(argv[1])
-        print(json.dumps(run(sc, rtol, atol), indent=2))
-    except scn.ScenarioError as err:
-        print(f"error: {err}", file=sys.stderr)
-        return 2
-    return 0
-
-
 if __name__ == "__main__":
-    sys.exit(main(sys.argv))
+    sys.exit(scn.cli(sys.argv, run))

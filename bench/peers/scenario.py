@@ -8,7 +8,9 @@ file and the key, so that a peer never silently computes something else than omn
 
 from __future__ import annotations
 
+import json
 import math
+import sys
 import tomllib
 from dataclasses import dataclass
 
@@ -355,3 +357,25 @@ def metrics(scenario: Scenario, rows) -> dict:
         sel = [r for r in rows if start - eps <= r[0] <= end + eps]
         out["windows"].append({"start": start, "end": end, **block(sel)})
     return out
+
+
+def cli(argv: list[str], run, errors: tuple = ()) -> int:
+    """A peer's command line: `peer.py FILE.toml [RTOL [ATOL]]` prints its metrics as JSON.
+
+    RTOL and ATOL are passed to `run` for the peers that take tolerances; exit status 2 with
+    the message on stderr for a scenario the peers cannot read (or any of `errors`).
+    """
+    if not 2 <= len(argv) <= 4:
+        print(f"usage: {argv[0]} FILE.toml [RTOL [ATOL]]", file=sys.stderr)
+        return 2
+    try:
+        tolerances = [float(a) for a in argv[2:]]
+    except ValueError as err:
+        print(f"{argv[0]}: RTOL and ATOL must be numbers: {err}", file=sys.stderr)
+        return 2
+    try:
+        print(json.dumps(run(load(argv[1]), *tolerances), indent=2))
+    except (ScenarioError, *errors) as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    return 0

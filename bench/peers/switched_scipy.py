@@ -34,7 +34,6 @@ with `contact_switches` and the switch instants per wheel.
 
 from __future__ import annotations
 
-import json
 import math
 import sys
 
@@ -115,13 +114,7 @@ def run(sc: scn.Scenario, rtol: float = RTOL, atol: float = ATOL) -> dict:
             evs += [below, above]
         return evs
 
-    # Controller: eq. (11) on the nominal model (L_0), as in the nominal peer.
-    l0 = sc.contact_radius
-    m_nom = np.diag([1.5 * b0 + mass, 1.5 * b0 + mass, 3.0 * b0 * l0**2 + sc.inertia]) / b2
-    d_nom = np.diag([1.5 * b1, 1.5 * b1, 3.0 * b1 * l0**2]) / b2
-    c_coef = 1.5 * b0 / b2
-    b_body = nom.body_input(l0)
-    kp = np.diag(sc.kp)
+    ctrl = nom.Controller(sc)  # eq. (11) on the nominal model (L_0)
 
     th0 = sc.pose0[2]
     v0 = nom.world_from_body(th0).T @ np.array(sc.velocity0)
@@ -133,12 +126,7 @@ def run(sc: scn.Scenario, rtol: float = RTOL, atol: float = ATOL) -> dict:
     rows = []
     for k in range(n + 1):
         t = k * ts
-        q_d, q_d_dot, q_d_ddot = (np.array(v) for v in sc.reference.sample(t))
-        q = s[:3]
-        e = q - q_d
-        cd = c_coef * s[5] * nom.J + d_nom  # theta' = V[2]
-        tau = m_nom @ q_d_ddot + cd @ q_d_dot - kp @ e
-        u = np.linalg.solve(nom.world_from_body(q[2]) @ b_body, tau)
+        e, u = ctrl.update(t, s[:3], s[5])  # theta' = V[2]
         rows.append((t, e[0], e[1], e[2], u[0], u[1], u[2]))
         if k == n:
             break
@@ -196,20 +184,5 @@ def run(sc: scn.Scenario, rtol: float = RTOL, atol: float = ATOL) -> dict:
     return out
 
 
-def main(argv: list[str]) -> int:
-    if len(argv) not in (2, 3, 4):
-        print("usage: switched_scipy.py FILE.toml [RTOL [ATOL]]", file=sys.stderr)
-        return 2
-    rtol = float(argv[2]) if len(argv) > 2 else RTOL
-    atol = float(argv[3]) if len(argv) > 3 else ATOL
-    try:
-        sc = scn.load(argv[1])
-        print(json.dumps(run(sc, rtol, atol), indent=2))
-    except (scn.ScenarioError, SlidingError) as err:
-        print(f"error: {err}", file=sys.stderr)
-        return 2
-    return 0
-
-
 if __name__ == "__main__":
-    sys.exit(main(sys.argv))
+    sys.exit(scn.cli(sys.argv, run, (SlidingError,)))
