@@ -12,7 +12,8 @@ For each scenario it
   of contact switches, the switches per wheel and their instants.
 
 The ratios are reported (and whether they meet the claimed factor) but never asserted: speed
-is not a pass/fail criterion. The exit status is 1 when a metric disagrees, 2 on bad input.
+is not a pass/fail criterion. The exit status is 1 when a metric disagrees (or omnipbc or a
+peer fails), 2 on bad input.
 """
 
 from __future__ import annotations
@@ -415,11 +416,19 @@ def main(argv: list[str]) -> int:
                 print(f"compare.py: {err}", file=sys.stderr)
                 return 2
             print(f"== {case.file}: omnipbc", file=sys.stderr)
-            o = time_omnipbc(args.omnipbc, file, sc, args, Path(tmp))
+            try:
+                o = time_omnipbc(args.omnipbc, file, sc, args, Path(tmp))
+            except (RuntimeError, OSError, ValueError, KeyError) as err:
+                print(f"compare.py: omnipbc on {case.file}: {err}", file=sys.stderr)
+                return 1
             entry = {"scenario": sc.name, "file": case.file, "omnipbc": o, "peers": []}
             for peer in case.peers:
                 print(f"== {case.file}: {peer.name}", file=sys.stderr)
-                p = time_peer(peer, sc, args.repeat)
+                try:
+                    p = time_peer(peer, sc, args.repeat)
+                except (scn.ScenarioError, RuntimeError) as err:
+                    print(f"compare.py: {peer.name} on {case.file}: {err}", file=sys.stderr)
+                    return 1
                 agreement = compare_metrics(o["metrics"], p["metrics"], peer.tolerance)
                 ratio = p["time_s"] / o["sweep_per_run_s"]
                 entry["peers"].append(

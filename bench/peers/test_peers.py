@@ -8,7 +8,11 @@ checking each other; none from omnipbc. Each verdict the harness reports (`agree
 
 from __future__ import annotations
 
+import contextlib
+import io
+import json
 import math
+import os
 import sys
 import tempfile
 import unittest
@@ -209,6 +213,73 @@ class AgreementTest(unittest.TestCase):
             result = compare.compare_metrics(ref, bad, compare.ACCURATE)
             self.assertFalse(result["agree"], what)
             self.assertTrue(any(what in p for p in result["problems"]), result["problems"])
+
+
+# A stand-in for the omnipbc binary: `run` writes $FAKE_METRICS as metrics.json, `sweep` writes
+# a results.csv whose rows hold its max_translation_error_m.
+FAKE_OMNIPBC = """#!{python}
+import json, os, pathlib, sys
+args = sys.argv[1:]
+out = pathlib.Path(args[args.index("--out") + 1])
+out.mkdir(parents=True)
+metrics = json.loads(pathlib.Path(os.environ["FAKE_METRICS"]).read_text())
+if args[0] == "run":
+    (out / "metrics.json").write_text(json.dumps(metrics))
+else:
+    n = int(args[args.index("--set") + 1].rsplit(":", 1)[1])
+    rows = [f"{{i}},{{metrics['max_translation_error_m']!r}}" for i in range(n)]
+    (out / "results.csv").write_text("\\n".join(["run,max_translation_error_m", *rows]) + "\\n")
+"""
+
+
+class CompareEndToEndTest(unittest.TestCase):
+    """compare.py's exit status and JSON against a stand-in binary with chosen metrics."""
+
+    def setUp(self):
+        self.dir = tempfile.TemporaryDirectory(prefix="omnipbc-peers-e2e-")
+        self.work = Path(self.dir.name)
+        self.binary = self.work / "omnipbc"
+        self.binary.write_text(FAKE_OMNIPBC.format(python=sys.executable))
+        self.binary.chmod(0o755)
+        self.metrics = nominal_rk4.run(scn.load(str(NOMINAL)))
+
+    def tearDown(self):
+        self.dir.cleanup()
+
+    def run_compare(self, metrics: dict) -> tuple[int, dict, str]:
+        """compare.main against the stand-in: (exit status, the JSON report, stderr)."""
+        path = self.work / "metrics.json"
+        path.write_text(json.dumps(metrics))
+        report = self.work / "report.json"
+        argv = ["--omnipbc", str(self.binary), "--quick", "--scenario", "paper-circle-nominal"]
+        os.environ["FAKE_METRICS"] = str(path)
+        err = io.StringIO()
+        try:
+            with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(err):
+                code = compare.main([*argv, "--json", str(report)])
+        finally:
+            del os.environ["FAKE_METRICS"]
+        return code, json.loads(report.read_text()), err.getvalue()
+
+    def test_agreeing_metrics_exit_0(self):
+        code, report, _ = self.run_compare(self.metrics)
+        self.assertEqual(code, 0)
+        self.assertTrue(report["agree"])
+        self.assertEqual(
+            [p["peer"] for p in report["cases"][0]["peers"]], ["plain-python-rk4", "scipy-dop853"]
+        )
+
+    def test_a_disagreeing_metric_exits_1_and_is_false_in_the_json(self):
+        bad = {
+            **self.metrics,
+            "max_heading_error_rad": self.metrics["max_heading_error_rad"] * (1 + 1e-5),
+        }
+        code, report, err = self.run_compare(bad)
+        self.assertEqual(code, 1)
+        self.assertIn("DISAGREE paper-circle-nominal scipy-dop853: max_heading_error_rad", err)
+        self.assertFalse(report["agree"])
+        peers = report["cases"][0]["peers"]
+        self.assertEqual([p["agreement"]["agree"] for p in peers], [False, False])
 
 
 class ClaimTest(unittest.TestCase):
