@@ -145,6 +145,44 @@ class PeersTest(unittest.TestCase):
         self.assertFalse(result["agree"])
 
 
+class SlidingTest(unittest.TestCase):
+    """A wheel reaching its transition with v_inner < 0 < v_outer (docs/plant.md's sliding
+    condition) is refused, not integrated as chattering.
+
+    Wheel 3 drives along the body x axis, so its rim speed is V_x + L_3 theta'. Starting at
+    phi_3 = 0 (the boundary between the outer cell below and the inner one above) with
+    theta' = 1 rad/s and V_x = -0.19 m/s: on the inner contact (0.147 m) the rim speed is
+    -0.043 m/s, which turns the wheel down onto the outer contact (0.236 m), where it is
+    +0.046 m/s, back up: sliding. With V_x = -0.30 m/s both are negative: an ordinary switch.
+    """
+
+    def setUp(self):
+        self.v = Variants()
+
+    def tearDown(self):
+        self.v.close()
+
+    def start(self, vx: float) -> scn.Scenario:
+        return self.v.make(
+            SWITCHED,
+            {
+                "duration = 30.0": "duration = 0.1",
+                "windows = [[0.0, 10.0], [10.0, 30.0]]": "windows = [[0.0, 0.1]]",
+                "pose = [0.8, 0.0, 0.0]": f"pose = [0.8, 0.0, 0.0]\nvelocity = [{vx}, 0.0, 1.0]",
+            },
+        )
+
+    def test_the_sliding_condition_stops_the_peer(self):
+        with self.assertRaises(switched_scipy.SlidingError) as ctx:
+            switched_scipy.run(self.start(-0.19))
+        self.assertIn("wheel 3", str(ctx.exception))
+
+    def test_outside_the_sliding_condition_the_wheel_switches_once(self):
+        out = switched_scipy.run(self.start(-0.30))
+        self.assertEqual(out["contact"]["switch_count"][2], 1)
+        self.assertEqual(out["contact"]["switch_times_s"][2], [0.0])
+
+
 class AgreementTest(unittest.TestCase):
     def setUp(self):
         self.v = Variants()
