@@ -70,7 +70,7 @@ class Tolerance:
 SAME_METHOD = Tolerance(
     rel=1e-9,
     abs_=1e-12,
-    why="the same RK4 at the same step: round-off only (measured: 8.3e-12 relative at most)",
+    why="the same RK4 at the same step: round-off only (measured: 9.1e-12 relative at most)",
 )
 # An accurate reference against omnipbc's RK4 at 1 ms: omnipbc's truncation error dominates.
 ACCURATE = Tolerance(
