@@ -25,15 +25,38 @@ pub(crate) fn write_files(
     summary: &RunSummary,
     plot: bool,
 ) -> Result<(), String> {
-    let csv_path = dir.join("timeseries.csv");
-    let f = fs::File::create(&csv_path).map_err(|e| format!("{}: {e}", csv_path.display()))?;
-    run.write_timeseries(std::io::BufWriter::new(f))
-        .map_err(|e| format!("{}: {e}", csv_path.display()))?;
-    let json_path = dir.join("metrics.json");
-    let doc =
-        omnipbc_sim::summary::metrics_json(summary).map_err(|e| format!("metrics.json: {e}"))?;
-    fs::write(&json_path, doc).map_err(|e| format!("{}: {e}", json_path.display()))?;
-    if plot {
+    write_files_with(dir, run, summary, &timeseries_bytes(run)?, plot)
+}
+
+/// `timeseries.csv` of `run`, in memory.
+fn timeseries_bytes(run: &Run) -> Result<Vec<u8>, String> {
+    let mut csv = Vec::with_capacity(run.records.len() * report::COLUMNS.len() * 20);
+    run.write_timeseries(&mut csv)
+        .map_err(|e| format!("timeseries.csv: {e}"))?;
+    Ok(csv)
+}
+
+/// Writes `timeseries.csv` (already formatted), `metrics.json` and the plots; the plots are
+/// drawn on a second thread while the files are written.
+fn write_files_with(
+    dir: &Path,
+    run: &Run,
+    summary: &RunSummary,
+    csv: &[u8],
+    plot: bool,
+) -> Result<(), String> {
+    let files = || -> Result<(), String> {
+        let csv_path = dir.join("timeseries.csv");
+        fs::write(&csv_path, csv).map_err(|e| format!("{}: {e}", csv_path.display()))?;
+        let json_path = dir.join("metrics.json");
+        let doc = omnipbc_sim::summary::metrics_json(summary)
+            .map_err(|e| format!("metrics.json: {e}"))?;
+        fs::write(&json_path, doc).map_err(|e| format!("{}: {e}", json_path.display()))
+    };
+    let plots = || -> Result<(), String> {
+        if !plot {
+            return Ok(());
+        }
         if let Err(e) = run_plots::write_all(dir, run) {
             if run.failure.is_none() {
                 return Err(format!("{e:#}"));
@@ -42,15 +65,18 @@ pub(crate) fn write_files(
             // plotted; PARTIAL.txt says so.
             let _ = fs::write(dir.join("PLOTS-MISSING.txt"), format!("{e:#}\n"));
         }
-    }
-    Ok(())
+        Ok(())
+    };
+    let (a, b) = rayon::join(files, plots);
+    a.and(b)
 }
 
 pub fn run(file: &Path, out: &Path, force: bool, plot: bool, mcap: bool) -> Result<(), Failure> {
     let scenario = load(file)?;
     let dir = OutDir::claim(out, force, crate::outdir::Mode::Replace, &[file])?;
     let run = report::run(&scenario);
-    let summary = run.metrics();
+    // The checks and the CSV's hundred thousand numbers on the two cores at once.
+    let (summary, csv) = rayon::join(|| run.metrics(), || timeseries_bytes(&run));
     if let Some(st) = summary.stability.filter(|st| !st.identity_holds) {
         eprintln!(
             "note: {}: the eq. (12) residual |dV/dt + e'^T (D + K_d) e'| exceeds round-off: max {:.3e}, relative {:.3e} > {:.0e} (the plant differs from the controller's model, or the voltage limit acted)",
@@ -70,15 +96,23 @@ pub fn run(file: &Path, out: &Path, force: bool, plot: bool, mcap: bool) -> Resu
         );
     }
     let staging = dir.staging()?;
-    if let Err(e) = write_files(staging.path(), &run, &summary, plot).and_then(|()| {
-        let report = staging.path().join("report.html");
-        crate::report_html::write_run(staging.path(), &run, &summary, plot)
-            .map_err(|e| format!("{}: {e}", report.display()))?;
-        if mcap {
-            crate::mcap_out::write(&staging.path().join("run.mcap"), &run)?;
-        }
-        Ok(())
-    }) {
+    let written = csv.and_then(|csv: Vec<u8>| {
+        let sp = staging.path();
+        // The files (and plots) beside report.html and run.mcap, on the two cores.
+        let (files, page) = rayon::join(
+            || write_files_with(sp, &run, &summary, &csv, plot),
+            || -> Result<(), String> {
+                crate::report_html::write_run(sp, &run, &summary, plot)
+                    .map_err(|e| format!("{}: {e}", sp.join("report.html").display()))?;
+                if mcap {
+                    crate::mcap_out::write(&sp.join("run.mcap"), &run)?;
+                }
+                Ok(())
+            },
+        );
+        files.and(page)
+    });
+    if let Err(e) = written {
         return Err(Failure::Run(format!("writing the results failed: {e}")));
     }
     match &run.failure {

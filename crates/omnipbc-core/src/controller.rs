@@ -131,17 +131,23 @@ impl<T: Real> EnergyShaping<T> {
 impl<T: Real> Controller<T> for EnergyShaping<T> {
     fn update(&mut self, meas: &Measurement<T>, r: &RefSample<T>) -> ControlOutput<T> {
         let m = &self.model;
-        let b_inv = m.input_inverse(meas.q.z);
+        // B^-1 = B_0^-1 R(theta)^T with one sin_cos, applied to each world-frame part.
+        let (s, c) = meas.q.z.sin_cos();
         let e = meas.q - r.q;
-        let u_ff_acc = b_inv * r.q_ddot.component_mul(&m.mass_diag()); // eq. (11), M q_d''
-        let c_plus_d = m.coriolis(meas.q_dot.z) + m.damping();
-        let u_ff_vel = b_inv * (c_plus_d * r.q_dot); // eq. (11), (C + D) q_d'
-        let u_shaping = -(b_inv * e.component_mul(&self.kp)); // eq. (11), -K_p e
+        let u_ff_acc = m.voltages_for(s, c, &r.q_ddot.component_mul(&m.mass_diag())); // eq. (11), M q_d''
+        let (d, w) = (m.damping_diag(), m.coriolis_coefficient() * meas.q_dot.z);
+        let c_plus_d_qd = Vector3::new(
+            d.x * r.q_dot.x + w * r.q_dot.y,
+            d.y * r.q_dot.y - w * r.q_dot.x,
+            d.z * r.q_dot.z,
+        ); // (C(theta') + D) q_d'
+        let u_ff_vel = m.voltages_for(s, c, &c_plus_d_qd); // eq. (11), (C + D) q_d'
+        let u_shaping = -m.voltages_for(s, c, &e.component_mul(&self.kp)); // eq. (11), -K_p e
         let u_damping = if self.kd == Vector3::zeros() {
             Vector3::zeros()
         } else {
             let e_dot = meas.q_dot - r.q_dot;
-            -(b_inv * e_dot.component_mul(&self.kd))
+            -m.voltages_for(s, c, &e_dot.component_mul(&self.kd))
         };
         ControlOutput::from_parts(u_ff_acc, u_ff_vel, u_shaping, u_damping)
     }

@@ -23,6 +23,10 @@ pub struct Model<T: Real> {
     d_diag: Vector3<T>,
     /// `(3/2) beta0 / beta2`, the coefficient of `theta_dot` in C of eq. (5).
     c_coef: T,
+    /// `B_0` of eq. (3) (constant: computed once, as every derived matrix here).
+    b0: Matrix3<T>,
+    /// `B_0^-1 = B_0^T diag(2/3, 2/3, 1/(3 L_0^2))`.
+    b0_inv: Matrix3<T>,
 }
 
 /// The two closed-loop poles of one axis of `M s^2 + (D + K_d) s + K_p = 0`.
@@ -65,8 +69,19 @@ impl<T: Real> Model<T> {
             three_halves * beta1 / beta2,
             three * beta1 * l0 * l0 / beta2,
         ); // eq. (5), D
+        let h = T::lit(0.5);
+        let sq = T::lit(3.0).sqrt() * h;
+        let b0 = Matrix3::new(-h, -h, T::one(), sq, -sq, T::zero(), l0, l0, l0); // eq. (3), B_0
+        let g = Vector3::new(
+            T::lit(2.0 / 3.0),
+            T::lit(2.0 / 3.0),
+            T::one() / (three * l0 * l0),
+        );
+        let b0_inv = b0.transpose() * Matrix3::from_diagonal(&g);
         Ok(Model {
             params: p,
+            b0,
+            b0_inv,
             beta0,
             beta1,
             beta2,
@@ -137,10 +152,12 @@ impl<T: Real> Model<T> {
 
     /// `B_0` of eq. (3): column i maps wheel i's voltage to body force and torque.
     pub fn body_input(&self) -> Matrix3<T> {
-        let h = T::lit(0.5);
-        let s = T::lit(3.0).sqrt() * h;
-        let l = self.l0;
-        Matrix3::new(-h, -h, T::one(), s, -s, T::zero(), l, l, l)
+        self.b0
+    }
+
+    /// `B_0^-1` (see [`Model::input_inverse`]).
+    pub fn body_input_inverse(&self) -> Matrix3<T> {
+        self.b0_inv
     }
 
     /// `M` of eq. (5) (equal to `M_0`: its x and y entries are equal, so `R M_0 R^T = M_0`).
@@ -169,14 +186,16 @@ impl<T: Real> Model<T> {
     /// `B_0 B_0^T = diag(3/2, 3/2, 3 L_0^2)`, so `B_0^-1 = B_0^T diag(2/3, 2/3, 1/(3 L_0^2))`
     /// (and `det B_0 = (3 sqrt 3 / 2) L_0`).
     pub fn input_inverse(&self, theta: T) -> Matrix3<T> {
-        let b0 = self.body_input();
-        let g = Vector3::new(
-            T::lit(2.0 / 3.0),
-            T::lit(2.0 / 3.0),
-            T::one() / (T::lit(3.0) * self.l0 * self.l0),
-        );
-        let b0_inv = b0.transpose() * Matrix3::from_diagonal(&g);
-        b0_inv * Self::world_from_body(theta).transpose()
+        self.b0_inv * Self::world_from_body(theta).transpose()
+    }
+
+    /// `B(theta)^-1 w = B_0^-1 (R(theta)^T w)` for `(sin theta, cos theta) = (s, c)`: a
+    /// world-frame force and torque `w` to motor voltages, without forming the matrix (the
+    /// controllers apply it to each part of eq. (11) with one `sin_cos`).
+    #[inline]
+    pub fn voltages_for(&self, s: T, c: T, w: &Vector3<T>) -> Vector3<T> {
+        let body = Vector3::new(c * w.x + s * w.y, c * w.y - s * w.x, w.z); // R^T w
+        self.b0_inv * body
     }
 
     /// `det B_0 = (3 sqrt 3 / 2) L_0` (also `det B(theta)`, since `det R = 1`).
@@ -186,13 +205,41 @@ impl<T: Real> Model<T> {
 
     /// Eq. (5) solved for the acceleration: `q'' = M^-1 (B(theta) u - (C(theta_dot) + D) q')`.
     pub fn acceleration(&self, q: &Vector3<T>, q_dot: &Vector3<T>, u: &Vector3<T>) -> Vector3<T> {
-        let tau = self.input(q.z) * u;
+        let (s, c) = q.z.sin_cos();
+        self.acceleration_rotated(s, c, q_dot, &(self.b0 * u))
+    }
+
+    /// Eq. (5) with the body-frame input `B_0 u` given and `(sin theta, cos theta) = (s, c)`:
+    /// `B(theta) u = R(theta) B_0 u`, and `C + D` applied entry by entry (C is skew with the
+    /// one coefficient `c theta'`, D diagonal). Integrators that hold `u` over a step compute
+    /// `B_0 u` once and reuse the trigonometry (see `omnipbc_sim::plant`).
+    #[inline]
+    pub fn acceleration_rotated(
+        &self,
+        s: T,
+        c: T,
+        q_dot: &Vector3<T>,
+        body_u: &Vector3<T>,
+    ) -> Vector3<T> {
+        let tau = Vector3::new(
+            c * body_u.x - s * body_u.y,
+            s * body_u.x + c * body_u.y,
+            body_u.z,
+        ); // R(theta) B_0 u
         self.acceleration_from_tau(q_dot, &tau)
     }
 
     /// Eq. (5) with the virtual input `tau = B u` given.
+    #[inline]
     pub fn acceleration_from_tau(&self, q_dot: &Vector3<T>, tau: &Vector3<T>) -> Vector3<T> {
-        let rhs = tau - (self.coriolis(q_dot.z) + self.damping()) * q_dot;
+        let w = self.c_coef * q_dot.z;
+        let d = self.d_diag;
+        // (C(theta') + D) q' with C = w [[0, 1, 0], [-1, 0, 0], [0, 0, 0]].
+        let rhs = Vector3::new(
+            tau.x - (d.x * q_dot.x + w * q_dot.y),
+            tau.y - (d.y * q_dot.y - w * q_dot.x),
+            tau.z - d.z * q_dot.z,
+        );
         rhs.component_div(&self.m_diag)
     }
 

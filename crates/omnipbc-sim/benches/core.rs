@@ -1,5 +1,6 @@
-//! Benchmarks: one controller update (f32, f64), one plant derivative, one RK4 step, and the
-//! paper's scenario end to end. Method and numbers: BENCHMARKS.md.
+//! Benchmarks: one controller update (f32, f64); the nominal and the per-wheel plant's
+//! derivative and RK4 step; the paper's nominal and switched scenarios end to end (the run,
+//! its checks, its CSV); a sweep's throughput. Method and numbers: BENCHMARKS.md.
 #![allow(clippy::unwrap_used)] // benchmark setup on fixed inputs
 
 use criterion::{criterion_group, criterion_main, Criterion};
@@ -7,7 +8,8 @@ use nalgebra::{SVector, Vector3};
 use omnipbc_core::{Controller, EnergyShaping, Measurement, Model, RefSample, RobotParams};
 use omnipbc_sim::ode::rk4_step;
 use omnipbc_sim::plant::{NominalPlant, Plant};
-use omnipbc_sim::scenario::Scenario;
+use omnipbc_sim::scenario::{PlantModel, Scenario};
+use omnipbc_sim::wheels::WheelsPlant;
 use std::hint::black_box;
 
 fn controller_update(c: &mut Criterion) {
@@ -54,21 +56,99 @@ fn plant(c: &mut Criterion) {
             rk4_step(&mut f, 0.0, black_box(&x), 1e-3)
         })
     });
+    c.bench_function("rk4_held_nominal", |b| {
+        b.iter(|| plant.rk4_held(0.0, black_box(&x), (), black_box(&u), 1e-3))
+    });
+    // The per-wheel plant of the switched paper scenario.
+    let s = load("paper-circle.toml");
+    let PlantModel::Wheels { contact, options } = s.plant.model else {
+        unreachable!("paper-circle.toml has the wheels plant")
+    };
+    let wheels = WheelsPlant::new(s.plant_model, contact, options);
+    let xw = wheels.initial_state(&Vector3::new(0.3, -0.5, 0.6), &Vector3::new(0.1, 0.05, 0.3));
+    let mode = wheels.mode(&xw);
+    c.bench_function("wheels_plant_derivative", |b| {
+        b.iter(|| wheels.derivative(0.0, black_box(&xw), mode, black_box(&u)))
+    });
+    c.bench_function("rk4_held_wheels", |b| {
+        b.iter(|| wheels.rk4_held(0.0, black_box(&xw), mode, black_box(&u), 1e-3))
+    });
+}
+
+fn load(name: &str) -> Scenario {
+    let path = format!("{}/../../scenarios/{name}", env!("CARGO_MANIFEST_DIR"));
+    Scenario::load(std::path::Path::new(&path)).unwrap().0
 }
 
 fn scenario(c: &mut Criterion) {
-    let path = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../scenarios/paper-circle-nominal.toml"
-    );
-    let (s, _) = Scenario::load(std::path::Path::new(path)).unwrap();
+    let nominal = load("paper-circle-nominal.toml");
+    let switched = load("paper-circle.toml");
     let mut g = c.benchmark_group("scenario");
     g.sample_size(20);
+    // The simulation with the per-row eq. (12) and passivity samples (`report::run`).
     g.bench_function("paper_circle_nominal_30s", |b| {
-        b.iter(|| omnipbc_sim::report::run(black_box(&s)))
+        b.iter(|| omnipbc_sim::report::run(black_box(&nominal)))
+    });
+    // ... and its summary: metrics, the sub-step identity, the sampled-data certificate.
+    g.bench_function("paper_circle_nominal_30s_with_checks", |b| {
+        b.iter(|| omnipbc_sim::report::run(black_box(&nominal)).metrics())
+    });
+    g.bench_function("paper_circle_switched_30s", |b| {
+        b.iter(|| omnipbc_sim::report::run(black_box(&switched)))
+    });
+    g.bench_function("paper_circle_switched_30s_with_checks", |b| {
+        b.iter(|| omnipbc_sim::report::run(black_box(&switched)).metrics())
+    });
+    // timeseries.csv of the nominal run (3001 rows, 45 columns) into memory.
+    let run = omnipbc_sim::report::run(&nominal);
+    g.bench_function("timeseries_csv_nominal", |b| {
+        b.iter(|| {
+            let mut out = Vec::with_capacity(3 << 20);
+            run.write_timeseries(&mut out).unwrap();
+            out
+        })
     });
     g.finish();
 }
 
-criterion_group!(benches, controller_update, plant, scenario);
+/// A sweep's throughput: `RUNS` runs of the switched scenario as `omnipbc sweep` does them
+/// (each run's scenario patched and re-parsed, run, summarised, formatted as a row), on
+/// rayon's pool (all cores).
+fn sweep(c: &mut Criterion) {
+    use omnipbc_sim::sweep::{Axis, Prepared, Sampling, SweepSpec};
+    use rayon::prelude::*;
+    const RUNS: usize = 20;
+    let path = format!(
+        "{}/../../scenarios/paper-circle.toml",
+        env!("CARGO_MANIFEST_DIR")
+    );
+    let spec = SweepSpec {
+        file: path.clone(),
+        base: std::fs::read_to_string(&path).unwrap(),
+        axes: vec![Axis {
+            key: "robot.mass".into(),
+            lo: 33.0,
+            hi: 33.0,
+            points: RUNS,
+        }],
+        sampling: Sampling::Grid,
+        seed: 1,
+        seed_key: None,
+    };
+    let prep = Prepared::new(spec).unwrap();
+    let mut g = c.benchmark_group("sweep");
+    g.sample_size(10);
+    g.throughput(criterion::Throughput::Elements(RUNS as u64));
+    g.bench_function("switched_runs", |b| {
+        b.iter(|| {
+            (0..RUNS)
+                .into_par_iter()
+                .map(|i| prep.run_row(i).unwrap().len())
+                .sum::<usize>()
+        })
+    });
+    g.finish();
+}
+
+criterion_group!(benches, controller_update, plant, scenario, sweep);
 criterion_main!(benches);

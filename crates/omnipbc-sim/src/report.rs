@@ -12,6 +12,7 @@ use crate::wheels::WheelsPlant;
 use crate::wheels_report::ContactLog;
 use nalgebra::Vector3;
 use omnipbc_core::{Model, Trajectory};
+use rayon::prelude::*;
 use std::io::Write;
 
 /// A finished (or failed) run of a scenario.
@@ -251,33 +252,59 @@ impl Run {
 
     /// Calls `f` with the view of every row, in order.
     fn for_each_row<E>(&self, mut f: impl FnMut(&RowView<'_>) -> Result<(), E>) -> Result<(), E> {
-        for (k, (r, l)) in self.records.iter().zip(&self.lyapunov).enumerate() {
-            let view = RowView {
-                r,
-                l,
-                e: metrics::tracking_error(r),
-                radii: match &self.contact {
-                    Some(c) => c.radii.get(k).copied().unwrap_or([f64::NAN; 3]),
-                    None => [self.model.l0(); 3],
-                },
-                state: r.controller_state.unwrap_or(Vector3::repeat(f64::NAN)),
-            };
-            f(&view)?;
+        for k in 0..self.records.len() {
+            f(&self.row_view(k))?;
         }
         Ok(())
     }
 
-    /// Writes `timeseries.csv`: one row per record, the columns of [`COLUMNS`] in order.
-    pub fn write_timeseries(&self, w: impl Write) -> csv::Result<()> {
-        let mut out = csv::Writer::from_writer(w);
-        out.write_record(COLUMNS.iter().map(|(name, _)| *name))?;
-        let mut row: Vec<String> = Vec::with_capacity(COLUMNS.len());
-        self.for_each_row(|view| {
-            row.clear();
-            row.extend(COLUMNS.iter().map(|(_, value)| value(view).to_string()));
-            out.write_record(&row)
-        })?;
-        out.flush()?;
-        Ok(())
+    /// What the columns read from row `k`.
+    fn row_view(&self, k: usize) -> RowView<'_> {
+        let r = &self.records[k];
+        RowView {
+            r,
+            l: &self.lyapunov[k],
+            e: metrics::tracking_error(r),
+            radii: match &self.contact {
+                Some(c) => c.radii.get(k).copied().unwrap_or([f64::NAN; 3]),
+                None => [self.model.l0(); 3],
+            },
+            state: r.controller_state.unwrap_or(Vector3::repeat(f64::NAN)),
+        }
+    }
+
+    /// Writes `timeseries.csv`: one row per record, the columns of [`COLUMNS`] in order, each
+    /// number as `{}` prints it ([`crate::text::push_display_f64`]). The rows are formatted
+    /// in blocks on the rayon pool and written in order; no field needs CSV quoting (the
+    /// header's names are fixed identifiers, the fields numbers).
+    pub fn write_timeseries(&self, mut w: impl Write) -> std::io::Result<()> {
+        let header: Vec<&str> = COLUMNS.iter().map(|(name, _)| *name).collect();
+        w.write_all(header.join(",").as_bytes())?;
+        w.write_all(b"\n")?;
+        let views: Vec<RowView<'_>> = (0..self.records.len()).map(|k| self.row_view(k)).collect();
+        // Blocks of rows large enough that the pool's overhead does not show.
+        let blocks: Vec<Vec<u8>> = views
+            .par_chunks(ROWS_PER_BLOCK)
+            .map(|rows| {
+                let mut out = Vec::with_capacity(rows.len() * COLUMNS.len() * 20);
+                for view in rows {
+                    for (i, (_, value)) in COLUMNS.iter().enumerate() {
+                        if i > 0 {
+                            out.push(b',');
+                        }
+                        crate::text::push_display_f64(&mut out, value(view));
+                    }
+                    out.push(b'\n');
+                }
+                out
+            })
+            .collect();
+        for b in &blocks {
+            w.write_all(b)?;
+        }
+        w.flush()
     }
 }
+
+/// Rows formatted together by one task of [`Run::write_timeseries`].
+const ROWS_PER_BLOCK: usize = 512;

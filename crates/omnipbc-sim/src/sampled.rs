@@ -23,7 +23,6 @@
 //!   reports whether `V_d` decreased anyway.
 
 use crate::analysis::LinearEquivalent;
-use crate::ode::rk4_step;
 use crate::plant::{NominalPlant, Plant};
 use crate::sim::Record;
 use nalgebra::{Matrix2, Matrix4, Vector3, Vector4};
@@ -186,8 +185,7 @@ pub fn substep_check<R: Trajectory<f64>>(
         let mut i = 1.0;
         while i <= n {
             let target = if i >= n { t1 } else { t0 + (t1 - t0) * i / n };
-            let mut f = |tt: f64, xx: &_| p.derivative(tt, xx, (), &a.u);
-            x = rk4_step(&mut f, t, &x, target - t);
+            x = p.rk4_held(t, &x, (), &a.u, target - t);
             t = target;
             // The state at `t` (the left limit at t1), voltage u_k still held.
             let q = p.pose(&x);

@@ -360,16 +360,23 @@ struct Integrate<'a, P: Plant> {
 }
 
 impl<P: Plant> Integrate<'_, P> {
-    /// One trial step of length `h` from `(t, x)` in mode `mode`.
+    /// One trial step of length `h` from `(t, x)` in mode `mode`; `held`: `u_of` returns
+    /// one voltage for the whole step (zero-order hold), so that the plant's own
+    /// [`Plant::rk4_held`] can take it.
     fn trial(
         &mut self,
         u_of: &mut impl FnMut(f64, &P::State) -> Vector3<f64>,
+        held: bool,
         mode: P::Mode,
         t: f64,
         x: &P::State,
         h: f64,
     ) -> P::State {
         let plant = self.plant;
+        if held && matches!(self.stepper, Stepper::Rk4 { .. }) {
+            self.stats.derivative_evaluations += 4;
+            return plant.rk4_held(t, x, mode, &u_of(t, x), h);
+        }
         let evals = &mut self.stats.derivative_evaluations;
         let mut f = |tt: f64, xx: &P::State| {
             *evals += 1;
@@ -383,10 +390,13 @@ impl<P: Plant> Integrate<'_, P> {
     }
 
     /// Advances from `(t0, x0)` to exactly `t1` from mode `mode`, locating every mode change
-    /// ([`Plant::next_mode`]) as an event; `mode` is the mode at `t1` on return.
+    /// ([`Plant::next_mode`]) as an event; `mode` is the mode at `t1` on return. `held`: the
+    /// voltage `u_of` returns does not depend on `(t, x)` (a sampled controller's hold).
+    #[allow(clippy::too_many_arguments)]
     fn advance(
         &mut self,
         u_of: &mut impl FnMut(f64, &P::State) -> Vector3<f64>,
+        held: bool,
         t0: f64,
         x0: &P::State,
         t1: f64,
@@ -439,7 +449,7 @@ impl<P: Plant> Integrate<'_, P> {
                     };
                     let h = target - t;
                     self.stats.accepted_steps += 1;
-                    (target, self.trial(u_of, mode_c, t, &x, h))
+                    (target, self.trial(u_of, held, mode_c, t, &x, h))
                 }
                 Stepper::Dopri5(d) => {
                     let evals = &mut self.stats.derivative_evaluations;
@@ -469,7 +479,7 @@ impl<P: Plant> Integrate<'_, P> {
             let mut x_hi = x_new;
             while hi - lo > EVENT_TOLERANCE {
                 let mid = 0.5 * (lo + hi);
-                let x_mid = self.trial(u_of, mode_c, t, &x, mid);
+                let x_mid = self.trial(u_of, held, mode_c, t, &x, mid);
                 if next(u_of, t + mid, &x_mid, mode_c) == mode_c {
                     lo = mid;
                 } else {
@@ -629,7 +639,7 @@ where
                         };
                         omnipbc_core::sample(tt, &rr, &mut at, &mut *controller, &mut *actuator).u
                     };
-                    res = integ.advance(&mut u_of, ta, &xa, tb, &mut mode, &mut events);
+                    res = integ.advance(&mut u_of, false, ta, &xa, tb, &mut mode, &mut events);
                     match res {
                         Ok(xb) => {
                             xa = xb;
@@ -645,14 +655,14 @@ where
                 let tb = t + fraction;
                 let mut first = |_t: f64, _x: &P::State| u;
                 integ
-                    .advance(&mut first, t, &x, tb, &mut mode, &mut events)
+                    .advance(&mut first, true, t, &x, tb, &mut mode, &mut events)
                     .and_then(|xb| {
                         let mut after = |_t: f64, _x: &P::State| second;
-                        integ.advance(&mut after, tb, &xb, t_next, &mut mode, &mut events)
+                        integ.advance(&mut after, true, tb, &xb, t_next, &mut mode, &mut events)
                     })
             } else {
                 let mut u_of = |_t: f64, _x: &P::State| u;
-                integ.advance(&mut u_of, t, &x, t_next, &mut mode, &mut events)
+                integ.advance(&mut u_of, true, t, &x, t_next, &mut mode, &mut events)
             };
             match result {
                 Ok(xn) => x = xn,

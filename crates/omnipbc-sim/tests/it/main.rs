@@ -2,6 +2,7 @@
 //! (`cargo test -p omnipbc-sim --test it`; one module: `... --test it wheels::`). Proptest keeps
 //! the failures it finds in `tests/proptest-regressions/<module>.txt`.
 
+mod alloc;
 mod analysis;
 mod chatter;
 mod checks;
@@ -14,6 +15,7 @@ mod kinds;
 mod layout;
 mod odometry;
 mod plant_true;
+mod plants;
 mod rng;
 mod sampled;
 mod scenario_controllers;

@@ -24,3 +24,76 @@ fn numbers_are_compact() {
     assert_eq!(fixed(18773971801532953823.0, 4), "1.8774e19");
     assert_eq!(fixed(0.0, 4), "0.0000");
 }
+
+/// `push_display_f64` against the standard library's `{}`, an independent implementation of
+/// the same notation (Grisu with a Dragon fallback, where zmij is Schubfach-based).
+fn display(v: f64) -> String {
+    let mut out = Vec::new();
+    omnipbc_sim::text::push_display_f64(&mut out, v);
+    String::from_utf8(out).expect("ASCII")
+}
+
+#[test]
+fn push_display_f64_matches_std_on_edge_values() {
+    let cases = [
+        0.0,
+        -0.0,
+        1.0,
+        -1.0,
+        0.1,
+        1e15,
+        1e16,
+        123456789012345680.0,
+        1e-4,
+        1e-5,
+        1.5e-5,
+        1e-6,
+        1e-7,
+        -2.5e-10,
+        5e-324,
+        -5e-324,
+        2.2250738585072014e-308,
+        1e300,
+        f64::MAX,
+        f64::MIN,
+        f64::EPSILON,
+        f64::NAN,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        185.7,
+        0.147,
+        9007199254740993.0,
+        // Exact ties between two shortest candidates: `{}` rounds them up.
+        1.0 + 2f64.powi(-17),
+        3.0 + 5.0 * 2f64.powi(-17),
+        8.0 + 2f64.powi(-16),
+        -(8.0 + 2f64.powi(-16)),
+        2252494714.0820313,
+        9.5e-7 + 2f64.powi(-40),
+    ];
+    for v in cases {
+        assert_eq!(display(v), format!("{v}"), "bits {:#x}", v.to_bits());
+    }
+}
+
+proptest::proptest! {
+    #![proptest_config(proptest::prelude::ProptestConfig::with_cases(50_000))]
+    #[test]
+    fn push_display_f64_matches_std_on_any_bit_pattern(bits in proptest::prelude::any::<u64>()) {
+        let v = f64::from_bits(bits);
+        proptest::prop_assert_eq!(display(v), format!("{v}"));
+    }
+
+    #[test]
+    fn push_display_f64_matches_std_on_dyadic_fractions(m in -(1i64 << 53)..(1i64 << 53), k in 0i32..80) {
+        // m / 2^k: the values with few fractional bits, where exact ties live.
+        let v = m as f64 * 2f64.powi(-k);
+        proptest::prop_assert_eq!(display(v), format!("{v}"));
+    }
+
+    #[test]
+    fn push_display_f64_matches_std_at_simulation_magnitudes(m in -1.0e3f64..1.0e3, e in -12i32..4) {
+        let v = m * 10f64.powi(e);
+        proptest::prop_assert_eq!(display(v), format!("{v}"));
+    }
+}
