@@ -292,7 +292,12 @@ impl WheelsPlant {
 
     /// The body-frame velocity `V = R(theta)^T q'` (eq. 2).
     pub fn body_velocity(x: &WheelsState) -> Vector3<f64> {
-        let (s, c) = x[THETA].sin_cos();
+        Self::body_velocity_sc(x, x[THETA].sin_cos())
+    }
+
+    /// [`Self::body_velocity`] with `(sin theta, cos theta)` given (computed once per
+    /// evaluation of the derivative, which needs them several times).
+    fn body_velocity_sc(x: &WheelsState, (s, c): (f64, f64)) -> Vector3<f64> {
         Vector3::new(
             c * x[VELOCITY] + s * x[VELOCITY + 1],
             -s * x[VELOCITY] + c * x[VELOCITY + 1],
@@ -303,6 +308,11 @@ impl WheelsPlant {
     /// The rim speeds `v = A^T V`, m/s.
     pub fn rim_speeds(&self, x: &WheelsState, mode: ContactMode) -> Vector3<f64> {
         self.wheel_matrix(mode).transpose() * Self::body_velocity(x)
+    }
+
+    /// [`Self::rim_speeds`] with `(sin theta, cos theta)` given.
+    fn rim_speeds_sc(&self, x: &WheelsState, mode: ContactMode, sc: (f64, f64)) -> Vector3<f64> {
+        self.wheel_matrix(mode).transpose() * Self::body_velocity_sc(x, sc)
     }
 
     /// The wheel angles `phi`, rad.
@@ -360,7 +370,9 @@ impl WheelsPlant {
                 let mut bits = 0u8;
                 for i in 0..3 {
                     let k = ((x[WHEEL_ANGLE + i] + phase[i]) / switch_angle).floor();
-                    if k.rem_euclid(2.0) == 1.0 {
+                    // k odd: `k.rem_euclid(2.0) == 1.0`, without the software `fmod` it
+                    // calls (exact for every integer k below 2^53; false for NaN).
+                    if k - 2.0 * (k * 0.5).floor() == 1.0 {
                         bits |= 1 << i;
                     }
                 }
@@ -451,8 +463,8 @@ impl WheelsPlant {
     }
 
     /// The rim speeds in `mode`: `A^T V`, exactly 0 for a pinned wheel.
-    fn mode_rim_speeds(&self, x: &WheelsState, mode: WheelsMode) -> Vector3<f64> {
-        let mut v = self.rim_speeds(x, mode.contact);
+    fn mode_rim_speeds(&self, x: &WheelsState, mode: WheelsMode, sc: (f64, f64)) -> Vector3<f64> {
+        let mut v = self.rim_speeds_sc(x, mode.contact, sc);
         for i in 0..3 {
             if mode.pinned[i] {
                 v[i] = 0.0;
@@ -463,10 +475,15 @@ impl WheelsPlant {
 
     /// The speeds the motors turn at in `mode` (rim-referred): `v_m` with backlash, else the
     /// rim speeds (0 for a pinned wheel).
-    fn mode_driven_speeds(&self, x: &WheelsState, mode: WheelsMode) -> Vector3<f64> {
+    fn mode_driven_speeds(
+        &self,
+        x: &WheelsState,
+        mode: WheelsMode,
+        sc: (f64, f64),
+    ) -> Vector3<f64> {
         match self.options.backlash {
             Some(_) => Self::motor_speeds(x),
-            None => self.mode_rim_speeds(x, mode),
+            None => self.mode_rim_speeds(x, mode, sc),
         }
     }
 
@@ -480,9 +497,10 @@ impl WheelsPlant {
         x: &WheelsState,
         mode: WheelsMode,
         u: &Vector3<f64>,
+        (s, c): (f64, f64),
     ) -> Accel {
         if let Some(b) = self.options.backlash {
-            return self.backlash_acceleration(t, x, mode, u, &b);
+            return self.backlash_acceleration(t, x, mode, u, &b, (s, c));
         }
         let k = mode.contact.0 as usize & 7;
         let pinned = mode.pinned.iter().any(|p| *p);
@@ -491,7 +509,6 @@ impl WheelsPlant {
         } else {
             self.a[k]
         };
-        let (s, c) = x[THETA].sin_cos();
         let w = x[THETA_DOT];
         let vb = Vector3::new(
             c * x[VELOCITY] + s * x[VELOCITY + 1],
@@ -588,9 +605,9 @@ impl WheelsPlant {
         mode: WheelsMode,
         u: &Vector3<f64>,
         b: &Backlash,
+        (s, c): (f64, f64),
     ) -> Accel {
         let a = &self.mode_wheel_matrix(x, mode);
-        let (s, c) = x[THETA].sin_cos();
         let w = x[THETA_DOT];
         let vb = Vector3::new(
             c * x[VELOCITY] + s * x[VELOCITY + 1],
@@ -746,7 +763,8 @@ impl Plant for WheelsPlant {
             gap,
             pinned,
         };
-        let v = self.mode_driven_speeds(x, mode);
+        let sc = x[THETA].sin_cos();
+        let v = self.mode_driven_speeds(x, mode, sc);
         for i in 0..3 {
             match mode.friction[i] {
                 // Without backlash a pinned wheel's motor is at rest: it leaves the transition
@@ -762,7 +780,7 @@ impl Plant for WheelsPlant {
             }
         }
         for _ in 0..3 {
-            let hold = self.body_acceleration(t, x, mode, u).hold;
+            let hold = self.body_acceleration(t, x, mode, u, sc).hold;
             let mut worst: Option<(usize, f64)> = None;
             for i in 0..3 {
                 let excess = hold[i].abs() - fr.breakaway;
@@ -791,14 +809,15 @@ impl Plant for WheelsPlant {
         mode: WheelsMode,
         u: &Vector3<f64>,
     ) -> WheelsState {
-        let acc = self.body_acceleration(t, x, mode, u);
-        let vb_dot = acc.body;
+        // sin and cos of the heading, once for the whole evaluation.
         let (s, c) = x[THETA].sin_cos();
+        let acc = self.body_acceleration(t, x, mode, u, (s, c));
+        let vb_dot = acc.body;
         let w = x[THETA_DOT];
         let p = self.model.params();
         let mut dx = WheelsState::zeros();
-        let v = self.mode_rim_speeds(x, mode);
-        let driven = self.mode_driven_speeds(x, mode);
+        let v = self.mode_rim_speeds(x, mode, (s, c));
+        let driven = self.mode_driven_speeds(x, mode, (s, c));
         if let Some(la) = self.options.armature_inductance {
             let ra = p.motor().armature_resistance();
             for i in 0..3 {
