@@ -334,7 +334,7 @@ pub fn damping(
     }
     dir.place(staging)?;
     for line in report {
-        println!("{line}");
+        outln!("{line}");
     }
     Ok(())
 }

@@ -357,8 +357,8 @@ pub fn compare(
         if let Some(note) = dir.stale_partial() {
             eprintln!("{note}");
         }
-        print!("{}", markdown(&doc));
-        println!("-> {}", quoted_path(out));
+        out!("{}", markdown(&doc));
+        outln!("-> {}", quoted_path(out));
         Ok(())
     } else {
         let note = format!(

@@ -76,7 +76,7 @@ pub fn export_c(file: &Path, out: &Path, force: bool, precision: Precision) -> R
             .map_err(|e| Failure::Run(format!("writing {} failed: {e}", path.display())))?;
     }
     dir.place(staging)?;
-    println!(
+    outln!(
         "{}: passivity controller (eq. 11) in C99 ({}) -> {}",
         scenario.name,
         precision.c_type(),

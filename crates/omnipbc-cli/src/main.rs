@@ -1,6 +1,17 @@
 //! `omnipbc`: the command line over omnipbc-core and omnipbc-sim. No physics here: it parses
 //! arguments, loads scenarios, calls the simulator and writes files.
 
+/// `print!` to standard output through [`stdout_write`]: a closed pipe (`omnipbc model FILE |
+/// head`) ends the process quietly instead of panicking as `print!` does.
+macro_rules! out {
+    ($($arg:tt)*) => { $crate::stdout_write(format_args!($($arg)*), false) };
+}
+
+/// `println!` through [`stdout_write`] (see [`out!`]).
+macro_rules! outln {
+    ($($arg:tt)*) => { $crate::stdout_write(format_args!($($arg)*), true) };
+}
+
 mod analyze_cmd;
 mod compare;
 mod energy_plot;
@@ -19,6 +30,33 @@ mod sweep_plots;
 mod tune_cmd;
 
 use clap::{Parser, Subcommand};
+
+/// Writes `args` (and a newline) to standard output. Every output directory is complete by
+/// the time a command prints, so when the reader has gone (a closed pipe) the process ends
+/// here with status 0, as `head` expects of the command before it; another write error is
+/// reported and ends it with status 1.
+pub(crate) fn stdout_write(args: std::fmt::Arguments<'_>, newline: bool) {
+    use std::io::Write;
+    let mut out = std::io::stdout().lock();
+    let written = out
+        .write_fmt(args)
+        .and_then(|()| {
+            if newline {
+                out.write_all(b"\n")
+            } else {
+                Ok(())
+            }
+        })
+        .and_then(|()| out.flush());
+    match written {
+        Ok(()) => {}
+        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => std::process::exit(0),
+        Err(e) => {
+            eprintln!("error: writing to standard output: {e}");
+            std::process::exit(1)
+        }
+    }
+}
 use std::path::PathBuf;
 use std::process::ExitCode;
 

@@ -91,14 +91,14 @@ fn design_json(target: Target, sheet: &[AxisDesign; 3]) -> Value {
 
 fn print_design(target: Target, sheet: &[AxisDesign; 3]) {
     match target {
-        Target::DampingRatio(z) => println!(
+        Target::DampingRatio(z) => outln!(
             "does this robot need damping injection? target: damping ratio >= {z} on every axis"
         ),
-        Target::SettlingTime(t) => println!(
+        Target::SettlingTime(t) => outln!(
             "does this robot need damping injection? target: 2 % settling time <= {t} s on every axis"
         ),
     }
-    println!(
+    outln!(
         "  (t_s = ln(1/0.02) / sigma, sigma = -Re(slow pole); poles of M s^2 + (D + K_d) s + K_p)"
     );
     for (name, a) in AXES.iter().zip(sheet) {
@@ -117,7 +117,7 @@ fn print_design(target: Target, sheet: &[AxisDesign; 3]) {
                 a.kp, a.poles_designed.damping_ratio, a.settling_time_designed_s
             ),
         };
-        println!("  {name:>5}: {own}; {answer}");
+        outln!("  {name:>5}: {own}; {answer}");
     }
 }
 
@@ -211,58 +211,62 @@ pub fn model(
                 "D_at_330_rpm_per_v": d330.map(|d| [d.x, d.y, d.z]),
             });
         }
-        println!("{}", serde_json::to_string_pretty(&doc).unwrap_or_default());
+        outln!("{}", serde_json::to_string_pretty(&doc).unwrap_or_default());
         return Ok(());
     }
-    println!(
+    outln!(
         "model of {} ({})",
         omnipbc_sim::text::quoted(&s.name),
         omnipbc_sim::text::quoted_path(file)
     );
-    println!(
+    outln!(
         "  beta0 = n^2 I_0 / r^2             = {:.6} kg",
         model.beta0()
     );
-    println!(
+    outln!(
         "  beta1 = n^2/r^2 (b_0 + k_t k_b/R_a) = {:.6} N s/m",
         model.beta1()
     );
-    println!(
+    outln!(
         "  beta2 = n k_t / (r R_a)           = {:.6} N/V",
         model.beta2()
     );
-    println!(
+    outln!(
         "  L_0 = {:.6} m, k_b = {:.6} V s/rad",
         model.l0(),
         model.back_emf_constant()
     );
-    println!("  M = diag({:.4}, {:.4}, {:.4})   (eq. 5)", m.x, m.y, m.z);
-    println!("  D = diag({:.4}, {:.4}, {:.4})   (eq. 5)", d.x, d.y, d.z);
-    println!(
+    outln!("  M = diag({:.4}, {:.4}, {:.4})   (eq. 5)", m.x, m.y, m.z);
+    outln!("  D = diag({:.4}, {:.4}, {:.4})   (eq. 5)", d.x, d.y, d.z);
+    outln!(
         "      of which viscous friction b_0: {:.1} %, back-EMF k_t k_b / R_a: {:.1} %  (Remark 1)",
         100.0 * viscous_share,
         100.0 * (1.0 - viscous_share)
     );
-    println!(
+    outln!(
         "  C(theta_dot) = c theta_dot [[0, 1, 0], [-1, 0, 0], [0, 0, 0]], c = (3/2) beta0 / beta2 = {:.6}",
         model.coriolis_coefficient()
     );
-    println!(
+    outln!(
         "  det B(0) = (3 sqrt 3 / 2) L_0 = {:.6} m",
         model.input_determinant()
     );
     if let Some((d328, d330)) = paper {
-        println!("  the paper prints D = diag(144.4, 144.4, 10.6):");
+        outln!("  the paper prints D = diag(144.4, 144.4, 10.6):");
         if let Some(d) = d328 {
-            println!(
+            outln!(
                 "    with k_b = 328 rpm/V (the paper's value): D = diag({:.3}, {:.3}, {:.3})",
-                d.x, d.y, d.z
+                d.x,
+                d.y,
+                d.z
             );
         }
         if let Some(d) = d330 {
-            println!(
+            outln!(
                 "    with k_b = 330 rpm/V (reproduces the print): D = diag({:.3}, {:.3}, {:.3})",
-                d.x, d.y, d.z
+                d.x,
+                d.y,
+                d.z
             );
         }
     }
@@ -270,17 +274,17 @@ pub fn model(
         print_motion_limits(l);
     }
     if let Some(t) = arrival {
-        println!("the profile reference arrives at its last pose at t = {t:.6} s");
+        outln!("the profile reference arrives at its last pose at t = {t:.6} s");
     }
-    println!(
+    outln!(
         "closed loop, {name} with {}, at constant heading (docs/analysis.md):",
         gains_text(&gains)
     );
     match (&equivalent, &poles, &settling) {
         (Ok(eq), Some(poles), Some(settling)) => {
-            println!("  {}", eq.equation);
+            outln!("  {}", eq.equation);
             for ((name, p), t_s) in AXES.iter().zip(poles).zip(settling) {
-                println!(
+                outln!(
                     "  {name:>5}: poles {}, {} 1/s; damping ratio {:.3}; natural frequency {:.3} rad/s; slow time constant {:.3} s; settling time (2 %) {:.3} s",
                     fmt_pole(p.slow),
                     fmt_pole(p.fast),
@@ -291,11 +295,11 @@ pub fn model(
                 );
             }
         }
-        (Err(none), _, _) => println!("  no linear equivalent: {}", none.reason),
+        (Err(none), _, _) => outln!("  no linear equivalent: {}", none.reason),
         _ => {}
     }
     if let Some(r) = radius {
-        println!(
+        outln!(
             "sampled loop, zero-order hold of {ts} s (exact one-sample map): spectral radius x {:.4}, y {:.4}, theta {:.4} ({})",
             r[0],
             r[1],
@@ -308,11 +312,11 @@ pub fn model(
         );
     }
     for k in &skipped {
-        println!("note: {}: {}", k.key, k.message);
+        outln!("note: {}: {}", k.key, k.message);
     }
     match &sheet {
         Some(sheet) => print_design(target, sheet),
-        None => println!("does this robot need damping injection? not asked: {design_skipped}"),
+        None => outln!("does this robot need damping injection? not asked: {design_skipped}"),
     }
     Ok(())
 }
@@ -330,19 +334,19 @@ fn motion_limits_json(l: &analysis::MotionLimits) -> Value {
 }
 
 fn print_motion_limits(l: &analysis::MotionLimits) {
-    println!(
+    outln!(
         "at the voltage limit of {} V (eq. 5 at constant heading, docs/model.md):",
         l.voltage_limit
     );
-    println!(
+    outln!(
         "  straight line, every direction: speed {:.4} m/s = 3 U / (2 D_x), acceleration from rest {:.4} m/s^2 = 3 U / (2 M_x), together M_x a + D_x v <= 3 U / 2",
         l.speed_any_direction, l.acceleration_any_direction
     );
-    println!(
+    outln!(
         "  straight line, midway between wheel axes: speed {:.4} m/s = sqrt(3) U / D_x, acceleration from rest {:.4} m/s^2 = sqrt(3) U / M_x",
         l.speed_best_direction, l.acceleration_best_direction
     );
-    println!(
+    outln!(
         "  rotation on the spot: rate {:.4} rad/s = 3 L_0 U / D_theta, acceleration from rest {:.4} rad/s^2 = 3 L_0 U / M_theta",
         l.angular_rate, l.angular_acceleration
     );

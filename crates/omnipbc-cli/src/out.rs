@@ -122,7 +122,7 @@ pub fn run(file: &Path, out: &Path, force: bool, plot: bool, mcap: bool) -> Resu
                 eprintln!("{note}");
             }
             let m = &summary;
-            println!(
+            outln!(
                 "{}: {} samples, max translation error {:.3e} m, max heading error {:.3e} rad, max |u| {:.2} V -> {}",
                 quoted(&scenario.name),
                 run.records.len(),

@@ -211,7 +211,7 @@ pub fn sweep(a: SweepCli) -> Result<(), Failure> {
     )
     .map_err(failure)?;
     bar.finish_and_clear();
-    println!(
+    outln!(
         "{}: {} runs of shard {}/{} ({} resumed, {} run now) -> {}",
         a.file.display(),
         progress.shard_runs,
@@ -254,7 +254,7 @@ pub fn merge(dirs: &[PathBuf], out: &Path, force: bool, plots: bool) -> Result<(
     let spec = sweep::merge(dirs, staging.path()).map_err(failure)?;
     summary(staging.path(), &spec, plots)?;
     claim.place(staging)?;
-    println!(
+    outln!(
         "merged {} shards, {} runs -> {}",
         dirs.len(),
         spec.total_runs(),

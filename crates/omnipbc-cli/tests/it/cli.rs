@@ -333,3 +333,22 @@ fn invalid_input_exits_2_and_writes_nothing() {
     assert_eq!(o.status.code(), Some(2));
     assert!(out.join("keep.txt").exists());
 }
+
+/// A reader that has gone (`omnipbc model FILE | head -1`): the write fails with a broken
+/// pipe, and the command ends quietly with status 0 instead of panicking. The pipe's read end
+/// is closed before the command starts, so its first write fails, whatever the timing.
+#[test]
+fn a_closed_stdout_ends_the_command_quietly() {
+    let (reader, writer) = std::io::pipe().expect("pipe");
+    drop(reader);
+    let o = std::process::Command::new(crate::common::BIN)
+        .arg("model")
+        .arg(crate::common::scenarios_dir().join("paper-circle-nominal.toml"))
+        .stdout(writer)
+        .stderr(std::process::Stdio::piped())
+        .output()
+        .expect("run omnipbc");
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    assert_eq!(o.status.code(), Some(0), "{stderr}");
+}
