@@ -156,6 +156,17 @@ impl VoltageMetrics {
 impl Run {
     /// The summary of this run (computed on each call: call it once).
     pub fn metrics(&self) -> RunSummary {
+        self.summarise(true)
+    }
+
+    /// [`Run::metrics`] without the sampled-data checks (`stability_along_run` and
+    /// `sampled_data` are `None`, not computed): for outputs that do not report them, such
+    /// as a sweep's rows, since the sub-step check integrates the run a second time.
+    pub fn metrics_without_sampled_data(&self) -> RunSummary {
+        self.summarise(false)
+    }
+
+    fn summarise(&self, sampled_data: bool) -> RunSummary {
         let end = self.records.last().map(|r| r.t).unwrap_or(0.0);
         let empty = ErrorMetrics {
             max_translation_error_m: f64::NAN,
@@ -180,7 +191,11 @@ impl Run {
                 voltage: VoltageMetrics::over(&self.records, &hp, w[0], w[1]),
             })
             .collect();
-        let (stability_along_run, sampled_data) = crate::sampled::for_run(self);
+        let (stability_along_run, sampled_data) = if sampled_data {
+            crate::sampled::for_run(self)
+        } else {
+            (None, None)
+        };
         let law = self.scenario.controller.law;
         RunSummary {
             scenario: self.scenario.name.clone(),

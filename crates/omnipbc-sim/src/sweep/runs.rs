@@ -82,7 +82,8 @@ impl Prepared {
         let run = report::run(&s);
         let mut f: Vec<String> = vec![i.to_string(), run_seed(self.spec.seed, i).to_string()];
         f.extend(self.points[i].iter().map(|x| x.to_string()));
-        f.extend(metric_fields(&run.metrics()));
+        // The row reports no sampled-data check (METRIC_COLUMNS), so none is computed.
+        f.extend(metric_fields(&run.metrics_without_sampled_data()));
         Ok(f.join(","))
     }
 }
