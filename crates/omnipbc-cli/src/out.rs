@@ -8,6 +8,7 @@ use omnipbc_sim::scenario::Scenario;
 use omnipbc_sim::summary::RunSummary;
 use omnipbc_sim::text::{quoted, quoted_path};
 use std::fs;
+use std::io::Write as _;
 use std::path::Path;
 
 /// Loads a scenario, printing its warnings; an invalid one is an input failure.
@@ -25,15 +26,7 @@ pub(crate) fn write_files(
     summary: &RunSummary,
     plot: bool,
 ) -> Result<(), String> {
-    write_files_with(dir, run, summary, &timeseries_bytes(run)?, plot)
-}
-
-/// `timeseries.csv` of `run`, in memory.
-fn timeseries_bytes(run: &Run) -> Result<Vec<u8>, String> {
-    let mut csv = Vec::with_capacity(run.records.len() * report::COLUMNS.len() * 20);
-    run.write_timeseries(&mut csv)
-        .map_err(|e| format!("timeseries.csv: {e}"))?;
-    Ok(csv)
+    write_files_with(dir, run, summary, &run.timeseries_blocks(), plot)
 }
 
 /// Writes `timeseries.csv` (already formatted), `metrics.json` and the plots; the plots are
@@ -42,12 +35,14 @@ fn write_files_with(
     dir: &Path,
     run: &Run,
     summary: &RunSummary,
-    csv: &[u8],
+    csv: &[Vec<u8>],
     plot: bool,
 ) -> Result<(), String> {
     let files = || -> Result<(), String> {
         let csv_path = dir.join("timeseries.csv");
-        fs::write(&csv_path, csv).map_err(|e| format!("{}: {e}", csv_path.display()))?;
+        fs::File::create(&csv_path)
+            .and_then(|mut f| csv.iter().try_for_each(|b| f.write_all(b)))
+            .map_err(|e| format!("{}: {e}", csv_path.display()))?;
         let json_path = dir.join("metrics.json");
         let doc = omnipbc_sim::summary::metrics_json(summary)
             .map_err(|e| format!("metrics.json: {e}"))?;
@@ -67,8 +62,21 @@ fn write_files_with(
         }
         Ok(())
     };
-    let (a, b) = rayon::join(files, plots);
+    let (a, b) = both(files, plots);
     a.and(b)
+}
+
+/// `a` on a second thread while `b` runs on this one (a scoped thread: nothing spins
+/// while waiting, as an idle thread pool would on a loaded machine).
+fn both<A: Send, B>(a: impl FnOnce() -> A + Send, b: impl FnOnce() -> B) -> (A, B) {
+    std::thread::scope(|scope| {
+        let ha = scope.spawn(a);
+        let rb = b();
+        (
+            ha.join().unwrap_or_else(|p| std::panic::resume_unwind(p)),
+            rb,
+        )
+    })
 }
 
 pub fn run(file: &Path, out: &Path, force: bool, plot: bool, mcap: bool) -> Result<(), Failure> {
@@ -76,7 +84,7 @@ pub fn run(file: &Path, out: &Path, force: bool, plot: bool, mcap: bool) -> Resu
     let dir = OutDir::claim(out, force, crate::outdir::Mode::Replace, &[file])?;
     let run = report::run(&scenario);
     // The checks and the CSV's hundred thousand numbers on the two cores at once.
-    let (summary, csv) = rayon::join(|| run.metrics(), || timeseries_bytes(&run));
+    let (summary, csv) = both(|| run.metrics(), || run.timeseries_blocks());
     if let Some(st) = summary.stability.filter(|st| !st.identity_holds) {
         eprintln!(
             "note: {}: the eq. (12) residual |dV/dt + e'^T (D + K_d) e'| exceeds round-off: max {:.3e}, relative {:.3e} > {:.0e} (the plant differs from the controller's model, or the voltage limit acted)",
@@ -96,10 +104,10 @@ pub fn run(file: &Path, out: &Path, force: bool, plot: bool, mcap: bool) -> Resu
         );
     }
     let staging = dir.staging()?;
-    let written = csv.and_then(|csv: Vec<u8>| {
+    let written = {
         let sp = staging.path();
         // The files (and plots) beside report.html and run.mcap, on the two cores.
-        let (files, page) = rayon::join(
+        let (files, page) = both(
             || write_files_with(sp, &run, &summary, &csv, plot),
             || -> Result<(), String> {
                 crate::report_html::write_run(sp, &run, &summary, plot)
@@ -111,7 +119,7 @@ pub fn run(file: &Path, out: &Path, force: bool, plot: bool, mcap: bool) -> Resu
             },
         );
         files.and(page)
-    });
+    };
     if let Err(e) = written {
         return Err(Failure::Run(format!("writing the results failed: {e}")));
     }

@@ -12,7 +12,6 @@ use crate::wheels::WheelsPlant;
 use crate::wheels_report::ContactLog;
 use nalgebra::Vector3;
 use omnipbc_core::{Model, Trajectory};
-use rayon::prelude::*;
 use std::io::Write;
 
 /// A finished (or failed) run of a scenario.
@@ -275,36 +274,58 @@ impl Run {
 
     /// Writes `timeseries.csv`: one row per record, the columns of [`COLUMNS`] in order, each
     /// number as `{}` prints it ([`crate::text::push_display_f64`]). The rows are formatted
-    /// in blocks on the rayon pool and written in order; no field needs CSV quoting (the
-    /// header's names are fixed identifiers, the fields numbers).
+    /// in blocks, one per core (scoped threads: no pool that spins while it waits), and
+    /// written in order; no field needs CSV quoting (the header's names are fixed
+    /// identifiers, the fields numbers).
     pub fn write_timeseries(&self, mut w: impl Write) -> std::io::Result<()> {
-        let header: Vec<&str> = COLUMNS.iter().map(|(name, _)| *name).collect();
-        w.write_all(header.join(",").as_bytes())?;
-        w.write_all(b"\n")?;
-        let views: Vec<RowView<'_>> = (0..self.records.len()).map(|k| self.row_view(k)).collect();
-        // Blocks of rows large enough that the pool's overhead does not show.
-        let blocks: Vec<Vec<u8>> = views
-            .par_chunks(ROWS_PER_BLOCK)
-            .map(|rows| {
-                let mut out = Vec::with_capacity(rows.len() * COLUMNS.len() * 20);
-                for view in rows {
-                    for (i, (_, value)) in COLUMNS.iter().enumerate() {
-                        if i > 0 {
-                            out.push(b',');
-                        }
-                        crate::text::push_display_f64(&mut out, value(view));
-                    }
-                    out.push(b'\n');
-                }
-                out
-            })
-            .collect();
-        for b in &blocks {
+        for b in &self.timeseries_blocks() {
             w.write_all(b)?;
         }
         w.flush()
     }
+
+    /// `timeseries.csv` in consecutive pieces (the header, then blocks of rows), as
+    /// [`Run::write_timeseries`] writes it: a caller that formats the file while it does other
+    /// work writes the pieces without first joining them into one buffer.
+    pub fn timeseries_blocks(&self) -> Vec<Vec<u8>> {
+        let header: Vec<&str> = COLUMNS.iter().map(|(name, _)| *name).collect();
+        let mut head = header.join(",").into_bytes();
+        head.push(b'\n');
+        let n = self.records.len();
+        let cores = std::thread::available_parallelism().map_or(1, |c| c.get());
+        let blocks = cores.clamp(1, n.div_ceil(MIN_ROWS_PER_BLOCK).max(1));
+        let per = n.div_ceil(blocks).max(1);
+        let format_rows = |rows: std::ops::Range<usize>| {
+            let mut out = Vec::with_capacity(rows.len() * COLUMNS.len() * 20);
+            for k in rows {
+                let view = self.row_view(k);
+                for (i, (_, value)) in COLUMNS.iter().enumerate() {
+                    if i > 0 {
+                        out.push(b',');
+                    }
+                    crate::text::push_display_f64(&mut out, value(&view));
+                }
+                out.push(b'\n');
+            }
+            out
+        };
+        let formatted: Vec<Vec<u8>> = std::thread::scope(|scope| {
+            let format_rows = &format_rows;
+            // Blocks 1.. on their own threads, block 0 on this one.
+            let others: Vec<_> = (1..blocks)
+                .map(|b| scope.spawn(move || format_rows(b * per..((b + 1) * per).min(n))))
+                .collect();
+            let mut all = vec![head, format_rows(0..per.min(n))];
+            all.extend(
+                others
+                    .into_iter()
+                    .map(|h| h.join().unwrap_or_else(|p| std::panic::resume_unwind(p))),
+            );
+            all
+        });
+        formatted
+    }
 }
 
-/// Rows formatted together by one task of [`Run::write_timeseries`].
-const ROWS_PER_BLOCK: usize = 512;
+/// The fewest rows worth a thread of their own in [`Run::write_timeseries`].
+const MIN_ROWS_PER_BLOCK: usize = 512;
