@@ -6,55 +6,112 @@ use std::collections::BTreeMap;
 use std::fs::{self, OpenOptions};
 use std::path::{Path, PathBuf};
 
-/// The journal's rows by run index, after dropping a torn last line.
+/// Where a row is: its file (an index into the caller's list of files), its byte offset
+/// and its length (without the newline). A sweep keeps these instead of the rows' text, so
+/// that its memory does not grow with the rows' contents (about 30 bytes per run in the
+/// index instead of the row's several hundred).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) struct RowAt {
+    /// Which file of the caller's list.
+    pub file: usize,
+    /// The row's first byte.
+    pub offset: u64,
+    /// The row's length in bytes, newline excluded.
+    pub len: usize,
+}
+
+/// The journal's rows by run index (located in file `file` of the caller's list), after
+/// dropping a torn last line; read line by line.
 pub(crate) fn read_journal(
     path: &Path,
     header: &str,
-) -> Result<BTreeMap<usize, String>, SweepError> {
+    file: usize,
+) -> Result<BTreeMap<usize, RowAt>, SweepError> {
+    use std::io::BufRead;
     let mut rows = BTreeMap::new();
-    let text = match fs::read_to_string(path) {
-        Ok(t) => t,
+    let f = match fs::File::open(path) {
+        Ok(f) => f,
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(rows),
         Err(e) => return Err(io(path, e)),
     };
-    let complete_len = text.rfind('\n').map(|i| i + 1).unwrap_or(0);
-    if complete_len < text.len() {
-        // A run killed while writing its row: drop the torn line.
-        let f = OpenOptions::new()
-            .write(true)
-            .open(path)
-            .map_err(|e| io(path, e))?;
-        f.set_len(complete_len as u64).map_err(|e| io(path, e))?;
-    }
-    let mut lines = text[..complete_len].lines();
-    match lines.next() {
-        None => return Ok(rows),
-        Some(h) if h == header => {}
-        Some(h) => {
-            return Err(SweepError::File {
-                path: path.to_path_buf(),
-                line: Some(1),
-                found: format!("the header \"{h}\""),
-                expected: format!("\"{header}\" (a different sweep)"),
-            })
-        }
-    }
+    let mut reader = std::io::BufReader::new(f);
     let columns = header.split(',').count();
-    for (n, line) in lines.enumerate() {
-        let run = line
-            .split(',')
-            .next()
-            .and_then(|r| r.parse::<usize>().ok())
-            .filter(|_| line.split(',').count() == columns)
-            .ok_or_else(|| SweepError::File {
-                path: path.to_path_buf(),
-                line: Some(n + 2),
-                found: format!("\"{line}\""),
-                expected: format!("a row of {columns} fields"),
-            })?;
-        rows.insert(run, line.to_string());
+    let mut line = Vec::new();
+    let mut offset = 0u64;
+    let mut n = 0usize;
+    loop {
+        line.clear();
+        let got = reader
+            .read_until(b'\n', &mut line)
+            .map_err(|e| io(path, e))?;
+        if got == 0 {
+            break;
+        }
+        if line.last() != Some(&b'\n') {
+            // A run killed while writing its row: drop the torn line.
+            let f = OpenOptions::new()
+                .write(true)
+                .open(path)
+                .map_err(|e| io(path, e))?;
+            f.set_len(offset).map_err(|e| io(path, e))?;
+            break;
+        }
+        let text = String::from_utf8_lossy(&line[..line.len() - 1]);
+        let text = text.strip_suffix('\r').unwrap_or(&text);
+        n += 1;
+        if n == 1 {
+            if text != header {
+                return Err(SweepError::File {
+                    path: path.to_path_buf(),
+                    line: Some(1),
+                    found: format!("the header \"{text}\""),
+                    expected: format!("\"{header}\" (a different sweep)"),
+                });
+            }
+        } else {
+            let run = text
+                .split(',')
+                .next()
+                .and_then(|r| r.parse::<usize>().ok())
+                .filter(|_| text.split(',').count() == columns)
+                .ok_or_else(|| SweepError::File {
+                    path: path.to_path_buf(),
+                    line: Some(n),
+                    found: format!("\"{text}\""),
+                    expected: format!("a row of {columns} fields"),
+                })?;
+            rows.insert(
+                run,
+                RowAt {
+                    file,
+                    offset,
+                    len: text.len(),
+                },
+            );
+        }
+        offset += got as u64;
     }
     Ok(rows)
+}
+
+/// [`read_journal`] with each row's text, for journals small enough to hold (a tuning run's).
+pub(crate) fn read_journal_text(
+    path: &Path,
+    header: &str,
+) -> Result<BTreeMap<usize, String>, SweepError> {
+    let rows = read_journal(path, header, 0)?;
+    if rows.is_empty() {
+        return Ok(BTreeMap::new());
+    }
+    let bytes = fs::read(path).map_err(|e| io(path, e))?;
+    Ok(rows
+        .into_iter()
+        .map(|(run, r)| {
+            let start = r.offset as usize;
+            let text = bytes.get(start..start + r.len).unwrap_or_default();
+            (run, String::from_utf8_lossy(text).into_owned())
+        })
+        .collect())
 }
 
 /// Opens the journal `path` for appending, writing `header` first when the file is new or
@@ -106,17 +163,40 @@ pub(super) fn spec_path(dir: &Path) -> PathBuf {
     dir.join(SPEC_FILE)
 }
 
-pub(super) fn write_results<'a>(
+pub(super) fn write_results(
     path: &Path,
     header: &str,
-    rows: impl Iterator<Item = &'a String>,
+    files: &[PathBuf],
+    rows: impl Iterator<Item = RowAt>,
 ) -> Result<(), SweepError> {
-    let mut text = format!("{header}\n");
-    for r in rows {
-        text.push_str(r);
-        text.push('\n');
+    use std::io::{Read, Seek, SeekFrom, Write};
+    let tmp = path.with_extension("tmp");
+    let written = (|| -> Result<(), SweepError> {
+        let mut sources = files
+            .iter()
+            .map(|p| fs::File::open(p).map_err(|e| io(p, e)))
+            .collect::<Result<Vec<_>, _>>()?;
+        let out = fs::File::create(&tmp).map_err(|e| io(&tmp, e))?;
+        let mut out = std::io::BufWriter::new(out);
+        writeln!(out, "{header}").map_err(|e| io(&tmp, e))?;
+        let mut row = Vec::new();
+        for r in rows {
+            let src = &mut sources[r.file];
+            row.resize(r.len, 0);
+            src.seek(SeekFrom::Start(r.offset))
+                .and_then(|_| src.read_exact(&mut row))
+                .map_err(|e| io(&files[r.file], e))?;
+            out.write_all(&row)
+                .and_then(|()| out.write_all(b"\n"))
+                .map_err(|e| io(&tmp, e))?;
+        }
+        out.flush().map_err(|e| io(&tmp, e))?;
+        fs::rename(&tmp, path).map_err(|e| io(path, e))
+    })();
+    if written.is_err() {
+        let _ = fs::remove_file(&tmp);
     }
-    write_atomic(path, &text)
+    written
 }
 
 /// Reads `results.csv` of a finished sweep: the header and the numeric columns (booleans

@@ -26,7 +26,7 @@ pub use spec::{
 };
 
 use crate::scenario::ScenarioError;
-pub(crate) use journal::{open_journal, read_journal, write_atomic};
+pub(crate) use journal::{open_journal, read_journal, read_journal_text, write_atomic};
 use journal::{spec_path, write_results};
 use rayon::prelude::*;
 use spec::SpecFile;
@@ -249,7 +249,7 @@ pub fn execute(prep: &Prepared, dir: &Path, opt: &Options<'_>) -> Result<Progres
         }
     }
     let header = prep.spec.header().join(",");
-    let done = read_journal(&jp, &header)?;
+    let done = read_journal(&jp, &header, 0)?;
     let mine: Vec<usize> = (0..prep.spec.total_runs())
         .filter(|i| shard.contains(*i))
         .collect();
@@ -298,10 +298,15 @@ pub fn execute(prep: &Prepared, dir: &Path, opt: &Options<'_>) -> Result<Progres
         return Err(e);
     }
     let ran = written.load(Ordering::SeqCst);
-    let rows = read_journal(&jp, &header)?;
+    let rows = read_journal(&jp, &header, 0)?;
     let complete = mine.iter().all(|i| rows.contains_key(i));
     if complete {
-        write_results(&results_path(dir), &header, rows.values())?;
+        write_results(
+            &results_path(dir),
+            &header,
+            std::slice::from_ref(&jp),
+            rows.values().copied(),
+        )?;
     }
     Ok(Progress {
         shard_runs: mine.len(),
@@ -318,6 +323,7 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<SweepSpec, SweepError> {
     let mut count = None;
     let mut seen = vec![];
     let mut rows = BTreeMap::new();
+    let mut files = Vec::new();
     for d in dirs {
         let sp = spec_path(d);
         let t = fs::read_to_string(&sp).map_err(|e| io(&sp, e))?;
@@ -350,7 +356,8 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<SweepSpec, SweepError> {
                 d.display()
             )));
         }
-        for (i, r) in read_journal(&rp, &header)? {
+        files.push(rp.clone());
+        for (i, r) in read_journal(&rp, &header, files.len() - 1)? {
             if !f.shard.contains(i) {
                 return Err(SweepError::Shards(format!(
                     "{}: found run {i}, which is not in shard {}/{}",
@@ -384,6 +391,11 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<SweepSpec, SweepError> {
     })
     .map_err(|e| io(&spec_path(out), e))?;
     write_atomic(&spec_path(out), &(json + "\n"))?;
-    write_results(&results_path(out), &spec.header().join(","), rows.values())?;
+    write_results(
+        &results_path(out),
+        &spec.header().join(","),
+        &files,
+        rows.values().copied(),
+    )?;
     Ok(spec)
 }

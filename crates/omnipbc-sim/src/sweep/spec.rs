@@ -182,7 +182,9 @@ pub fn metric_fields(m: &RunSummary) -> impl Iterator<Item = String> + '_ {
 }
 
 /// The most runs one sweep may have (all shards together): the run points and, at the
-/// end, the rows (about 0.5 kB each) are held in memory, so 1e6 runs need about 0.5 GB.
+/// end, the index of the journal's rows (where each row is, about 30 bytes a run; the rows
+/// themselves stay in the file) are held in memory, so 1e6 runs need some 100 MB. The
+/// summary of `omnipbc sweep` (report.html) reads the numeric results of every run.
 pub const MAX_RUNS: usize = 1_000_000;
 
 impl SweepSpec {

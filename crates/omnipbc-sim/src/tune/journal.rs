@@ -3,7 +3,7 @@
 //! resume, as a sweep's `runs.csv`).
 
 use super::{io, Evaluation, TuneError, Tuner};
-use crate::sweep::{open_journal, read_journal, write_atomic, SweepError};
+use crate::sweep::{open_journal, read_journal_text, write_atomic, SweepError};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::fs::{self, File};
@@ -133,7 +133,7 @@ impl Journal {
             }
         }
         let header = header(tuner);
-        let rows = read_journal(&jp, &header).map_err(sweep_error)?;
+        let rows = read_journal_text(&jp, &header).map_err(sweep_error)?;
         let file = open_journal(&jp, &header, !rows.is_empty()).map_err(sweep_error)?;
         Ok(Journal {
             rows,
