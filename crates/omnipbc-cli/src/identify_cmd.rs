@@ -39,6 +39,8 @@ pub fn identify(
     holdout: f64,
     bandwidth: Option<f64>,
     coulomb: bool,
+    no_bias_correction: bool,
+    partial: bool,
     plots: bool,
 ) -> Result<(), Failure> {
     if !(0.0..1.0).contains(&holdout) {
@@ -62,6 +64,8 @@ pub fn identify(
         holdout,
         bandwidth,
         coulomb,
+        bias_correction: !no_bias_correction,
+        partial,
     };
     let id = run_identify(&log, &robot, &robot_text, &name, &opts)
         .map_err(|e| Failure::Input(e.to_string()))?;

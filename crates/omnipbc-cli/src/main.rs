@@ -154,6 +154,14 @@ enum Command {
         /// Also estimate a Coulomb voltage kS per wheel (as SysId's kS).
         #[arg(long)]
         coulomb: bool,
+        /// Report the estimates without subtracting the estimator's own bias (measured on the
+        /// identified model's noise-free simulated log).
+        #[arg(long)]
+        no_bias_correction: bool,
+        /// Accept a log that identifies translation or rotation only; the other keeps the
+        /// robot file's values (without it, such a log is an error).
+        #[arg(long)]
+        partial: bool,
         /// Skip the plot.
         #[arg(long)]
         no_plots: bool,
@@ -246,6 +254,8 @@ fn main() -> ExitCode {
             holdout,
             filter_bandwidth,
             coulomb,
+            no_bias_correction,
+            partial,
             no_plots,
         } => identify_cmd::identify(
             &log,
@@ -255,6 +265,8 @@ fn main() -> ExitCode {
             holdout,
             filter_bandwidth,
             coulomb,
+            no_bias_correction,
+            partial,
             !no_plots,
         ),
         Command::Excite {

@@ -30,6 +30,10 @@ pub struct EncoderSpec {
     pub noise_counts: f64,
     /// Seed of the edge-noise generator.
     pub seed: u64,
+    /// Where in its count each encoder starts, in counts (0 <= f < 1): the count is
+    /// `floor(phi N / (2 pi) + phase + noise)` (an encoder's position against its edges at
+    /// power-up).
+    pub phase: [f64; 3],
 }
 
 impl EncoderSpec {

@@ -23,13 +23,14 @@ use omnipbc_core::{Measurement, Model};
 
 pub use crate::rng::Gaussian;
 
-/// Three incremental encoders: the count is `floor(phi N / (2 pi) + noise)`, `N` counts per
-/// wheel revolution, `noise` Gaussian with the given standard deviation in counts (edge
-/// jitter), drawn once per reading.
+/// Three incremental encoders: the count is `floor(phi N / (2 pi) + phase + noise)`, `N`
+/// counts per wheel revolution, `phase` the encoder's start within a count, `noise` Gaussian
+/// with the given standard deviation in counts (edge jitter), drawn once per reading.
 #[derive(Clone, Copy, Debug)]
 pub struct Encoders {
     counts_per_rad: f64,
     noise_counts: f64,
+    phase: [f64; 3],
     rng: Gaussian,
 }
 
@@ -40,6 +41,7 @@ impl Encoders {
         Encoders {
             counts_per_rad: spec.counts_per_wheel_revolution(gear_ratio) / core::f64::consts::TAU,
             noise_counts: spec.noise_counts,
+            phase: spec.phase,
             rng: Gaussian::new(spec.seed),
         }
     }
@@ -51,7 +53,7 @@ impl Encoders {
             } else {
                 0.0
             };
-            (phi[i] * self.counts_per_rad + noise).floor() as i64
+            (phi[i] * self.counts_per_rad + self.phase[i] + noise).floor() as i64
         })
     }
     /// The wheel angles the counts stand for, rad.

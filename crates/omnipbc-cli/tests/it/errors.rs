@@ -956,6 +956,33 @@ fn log_text(header: &str, n: usize, u: impl Fn(usize) -> [f64; 3]) -> String {
     s
 }
 
+/// A log of 100 rows at 10 ms that translates along x only: wheel voltages `a [-1, -1, 2]`
+/// (their sum, the rotation's input, is exactly 0), the body's `x` from the closed-form response
+/// of `M x'' + D x' = 3 a` under each held voltage (eq. 5 with the paper's `M11` = 3.2777 V s^2/m,
+/// `D11` = 145.247 V s/m, `T = M / D`): `v(h) = F/D + (v0 - F/D) e^(-h/T)`,
+/// `x(h) = x0 + F/D h + (v0 - F/D) T (1 - e^(-h/T))`.
+pub(crate) fn translation_only_log() -> String {
+    let (m, d, h) = (3.2777, 145.247, 0.01);
+    let tc = m / d;
+    let (mut x, mut v) = (0.0f64, 0.0f64);
+    let mut s = String::from("t,u1,u2,u3,x,y,theta\n");
+    for k in 0..100 {
+        let a = [0.0, 2.0, 1.0, 3.0, 0.5][(k / 15) % 5];
+        s.push_str(&format!(
+            "{},{},{},{},{x},0,0\n",
+            k as f64 * h,
+            -a,
+            -a,
+            2.0 * a
+        ));
+        let vs = 3.0 * a / d;
+        let e = (-h / tc).exp();
+        x += vs * h + (v - vs) * tc * (1.0 - e);
+        v = vs + (v - vs) * e;
+    }
+    s
+}
+
 /// The bad logs, each with what its message must name (docs/errors.md).
 fn log_cases() -> Vec<Case> {
     let header = "t,u1,u2,u3,x,y,theta";
@@ -988,6 +1015,13 @@ fn log_cases() -> Vec<Case> {
             "log.csv: rows",
             "no direction identifiable",
             "a log that moves the robot",
+        ),
+        case(
+            "log-partial",
+            translation_only_log(),
+            "log.csv: rows",
+            "rotation not identifiable (M33, D33: not excited",
+            "--partial to identify the rest and keep the robot file's values for M33, D33",
         ),
         case(
             "log-saturated",

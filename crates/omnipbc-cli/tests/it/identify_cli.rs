@@ -1,7 +1,7 @@
 //! `omnipbc excite --simulate` then `omnipbc identify` on the paper's nominal robot: the
 //! estimates against the robot's own eq. (5) coefficients (from `Model`, not from the
 //! estimator), the files, the identified scenario loading in `model`, and an unexcited
-//! direction reported as not identifiable.
+//! direction: an error, or with `--partial` reported as not identifiable.
 
 use crate::common::{listing, scenarios_dir, BIN};
 use omnipbc_core::{Model, RobotParams};
@@ -76,8 +76,9 @@ fn a_simulated_log_is_identified_and_its_scenario_loads() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
 }
 
-/// A log that only translates (the rotation's voltages sum to zero): rotation reported as not
-/// identifiable, translation identified, exit 0, the scenario keeping the file's inertia.
+/// A log that only translates (the rotation's voltages sum to zero): without `--partial`, exit 2
+/// naming M33 and D33 and why, nothing written; with it, rotation reported as not identifiable,
+/// translation identified, exit 0, the scenario keeping the file's inertia.
 #[test]
 fn an_unexcited_rotation_is_reported_not_identifiable() {
     let tmp = tempfile::tempdir().expect("tempdir");
@@ -106,15 +107,28 @@ fn an_unexcited_rotation_is_reported_not_identifiable() {
         .collect();
     std::fs::write(tmp.path().join("x.csv"), kept.join("\n") + "\n").expect("write");
     let id = tmp.path().join("id");
-    let o = omnipbc(&[
+    let args = [
         "identify".as_ref(),
-        tmp.path().join("x.csv").as_os_str(),
+        tmp.path().join("x.csv").into_os_string(),
         "--robot".as_ref(),
-        robot.as_os_str(),
+        robot.clone().into_os_string(),
         "--out".as_ref(),
-        id.as_os_str(),
+        id.clone().into_os_string(),
         "--no-plots".as_ref(),
-    ]);
+    ];
+    let strict: Vec<&std::ffi::OsStr> = args.iter().map(|a| a.as_os_str()).collect();
+    let o = omnipbc(&strict);
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("x.csv: rows: found rotation not identifiable (M33, D33: not excited")
+            && err.contains("or --partial to identify the rest"),
+        "{err}"
+    );
+    assert!(!id.exists(), "nothing may be written on exit 2");
+    let mut partial = strict.clone();
+    partial.push("--partial".as_ref());
+    let o = omnipbc(&partial);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let doc: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(id.join("identified.json")).expect("json"))
@@ -140,4 +154,94 @@ fn an_unexcited_rotation_is_reported_not_identifiable() {
         .find(|d| d["key"] == "robot.inertia")
         .expect("inertia");
     assert_eq!(iv["in_scenario"].as_f64(), Some(1.35));
+}
+
+/// Malformed logs through the binary (`omnipbc_sim`'s proptest `identify::fuzz` covers many more
+/// at the library level): a translation-only log (`errors::translation_only_log`) with rows cut
+/// short, fields of NaN, infinity, huge numbers or bytes that are not UTF-8, rows swapped or
+/// repeated, a column removed, the time stamps scaled out. Every run exits 0 or 2 (never a
+/// panic), and on 2 says `error: FILE: ... found ..., expected ...` and writes nothing.
+#[test]
+fn malformed_logs_exit_2_with_a_clear_message() {
+    let robot = scenarios_dir().join("paper-experiment.toml");
+    let base = crate::errors::translation_only_log();
+    let mut rng = crate::common::Rng::new(11);
+    for case in 0..16 {
+        let mut lines: Vec<Vec<u8>> = base.lines().map(|l| l.as_bytes().to_vec()).collect();
+        for _ in 0..1 + rng.below(3) {
+            let n = lines.len();
+            let row = 1 + rng.below(n - 1);
+            let mut fields: Vec<Vec<u8>> = lines[row]
+                .split(|b| *b == b',')
+                .map(<[u8]>::to_vec)
+                .collect();
+            let col = rng.below(fields.len());
+            match rng.below(8) {
+                0 => lines[row].truncate(rng.below(lines[row].len() + 1)),
+                1 => {
+                    fields[col] = rng
+                        .pick(&["NaN", "inf", "-1e308", "1e300", "x"])
+                        .as_bytes()
+                        .into();
+                    lines[row] = fields.join(&b',');
+                }
+                2 => {
+                    fields[col] = vec![0xff, 0xfe, b'1'];
+                    lines[row] = fields.join(&b',');
+                }
+                3 => lines.swap(row, 1 + rng.below(n - 1)),
+                4 => {
+                    let l = lines[row].clone();
+                    lines.insert(row, l);
+                }
+                5 => {
+                    let mut h: Vec<Vec<u8>> =
+                        lines[0].split(|b| *b == b',').map(<[u8]>::to_vec).collect();
+                    h.remove(rng.below(h.len()));
+                    lines[0] = h.join(&b',');
+                }
+                6 => {
+                    for l in lines.iter_mut().skip(1) {
+                        let text = String::from_utf8_lossy(l).to_string();
+                        let mut f: Vec<String> = text.split(',').map(str::to_string).collect();
+                        if let Ok(t) = f[0].parse::<f64>() {
+                            f[0] = format!("{}", t * 1e300);
+                        }
+                        *l = f.join(",").into_bytes();
+                    }
+                }
+                _ => {
+                    let end = (row + rng.below(n)).min(n);
+                    lines.drain(row..end);
+                }
+            }
+        }
+        let tmp = tempfile::tempdir().expect("tempdir");
+        let file = tmp.path().join("log.csv");
+        std::fs::write(&file, lines.join(&b'\n')).expect("write");
+        let out = tmp.path().join("id");
+        let o = omnipbc(&[
+            "identify".as_ref(),
+            file.as_os_str(),
+            "--robot".as_ref(),
+            robot.as_os_str(),
+            "--out".as_ref(),
+            out.as_os_str(),
+            "--no-plots".as_ref(),
+        ]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        match o.status.code() {
+            Some(0) => assert!(out.join("identified.json").is_file(), "case {case}"),
+            Some(2) => {
+                assert!(
+                    err.starts_with(&format!("error: {}: ", file.display()))
+                        && err.contains("found ")
+                        && err.contains(", expected "),
+                    "case {case}: {err}"
+                );
+                assert!(!out.exists(), "case {case}: written on exit 2");
+            }
+            code => panic!("case {case}: exit {code:?}: {err}"),
+        }
+    }
 }

@@ -77,15 +77,22 @@ impl Svf {
                 break;
             }
             let dt = t[k + 1] - t[k];
-            let n = ((w * dt) / 0.05).ceil().max(1.0) as usize;
-            let h = dt / n as f64;
             let (a, b) = match hold {
                 Hold::Zero => (v[k], v[k]),
                 Hold::Linear => (v[k], v[k + 1]),
             };
             let at = |tau: f64| a + (b - a) * tau / dt;
+            // After 50 / w the filter has forgotten its state (`(50)^4 / 24 e^-50` < 1e-14): an
+            // interval longer than that (a gap) starts its last 50 / w from the steady state of
+            // the input there.
+            let skip = (dt - 50.0 / w).max(0.0);
+            if skip > 0.0 {
+                z = [at(skip), 0.0, 0.0, 0.0, 0.0];
+            }
+            let n = ((w * (dt - skip)) / 0.05).ceil().max(1.0) as usize;
+            let h = (dt - skip) / n as f64;
             for j in 0..n {
-                let t0 = j as f64 * h;
+                let t0 = skip + j as f64 * h;
                 let add = |z: &[f64; 5], d: &[f64; 5], s: f64| -> [f64; 5] {
                     core::array::from_fn(|i| z[i] + s * d[i])
                 };

@@ -42,6 +42,12 @@ pub struct Options {
     pub bandwidth: Option<f64>,
     /// Estimate a Coulomb voltage `k_S` per group.
     pub coulomb: bool,
+    /// Subtract the estimator's own bias (the filter's and the interpolation's), estimated by
+    /// re-running the estimator on the identified model's noise-free simulated log.
+    pub bias_correction: bool,
+    /// Accept a log that identifies one group only (translation or rotation): the other keeps
+    /// the robot file's values. Without it such a log is an error.
+    pub partial: bool,
 }
 
 impl Default for Options {
@@ -50,6 +56,8 @@ impl Default for Options {
             holdout: 0.3,
             bandwidth: None,
             coulomb: false,
+            bias_correction: true,
+            partial: false,
         }
     }
 }
@@ -83,6 +91,10 @@ pub struct Estimate {
     pub ci95: Option<[f64; 2]>,
     /// The standard error under white equation errors, for comparison.
     pub std_error_white: Option<f64>,
+    /// The estimator's own bias at this estimate, subtracted from `value`: the estimator run on
+    /// the noise-free log of the identified model under the same voltages and time stamps,
+    /// minus that model's value (`None` when not applied).
+    pub bias_correction: Option<f64>,
     /// The value the robot file's parameters give (the prior).
     pub robot_file: f64,
 }
@@ -190,16 +202,8 @@ pub struct Identification {
     pub implied_contact_radius: Option<f64>,
 }
 
-/// A regression group before fitting: name, series, input RMS, parameter names and units,
-/// and the robot file's (M, D).
-type GroupSpec = (
-    &'static str,
-    Vec<Series>,
-    f64,
-    [&'static str; 3],
-    [&'static str; 3],
-    [f64; 2],
-);
+/// A regression group: name, parameter names and units, and the robot file's (M, D).
+type GroupSpec = (&'static str, [&'static str; 3], [&'static str; 3], [f64; 2]);
 
 /// The body-frame path `s` (its derivative is `[V_x, V_y, theta']`) at each row.
 pub fn body_path(log: &Log, model: &Model<f64>) -> Vec<Vector3<f64>> {
@@ -271,12 +275,16 @@ impl BodyModel {
     /// interval.
     fn simulate(&self, t: &[f64], u: &[[f64; 3]], v0: Vector3<f64>, eps: f64) -> Vec<[f64; 3]> {
         let tc = (self.m[0] / self.d[0]).min(self.m[2] / self.d[2]).max(1e-9);
+        let slow = (self.m[0] / self.d[0]).max(self.m[2] / self.d[2]);
         let mut v = v0;
         let mut out = Vec::with_capacity(t.len());
         for k in 0..t.len().saturating_sub(1) {
             let dt = t[k + 1] - t[k];
-            let n = (dt / (0.1 * tc)).ceil().clamp(1.0, 1e5) as usize;
-            let h = dt / n as f64;
+            // After 50 slow time constants the velocity has settled (to e^-50); the rest of a
+            // longer interval (a gap in the log) moves at that velocity.
+            let active = dt.min(50.0 * slow);
+            let n = (active / (0.02 * tc)).ceil().clamp(1.0, 1e5) as usize;
+            let h = active / n as f64;
             let tau = self.b0 * Vector3::from(u[k]);
             let mut disp = Vector3::zeros();
             for _ in 0..n {
@@ -290,10 +298,234 @@ impl BodyModel {
                 disp += (v + vm * 4.0 + vn) * (h / 6.0);
                 v = vn;
             }
+            disp += v * (dt - active);
             out.push((disp / dt).into());
         }
         out
     }
+}
+
+/// Filtered signals per body axis: `[F v, s F v, s^2 F v]` at each row.
+type Filtered = Vec<Vec<[f64; 3]>>;
+
+/// The parts of the regression that do not depend on the measured path: time stamps, applied
+/// voltages, the filter, the rows used and the robot file's values.
+struct Regression<'a> {
+    t: &'a [f64],
+    u: &'a [[f64; 3]],
+    b0: Matrix3<f64>,
+    /// The body-frame Coriolis coefficient `m / beta2` (known).
+    c: f64,
+    md: Vector3<f64>,
+    dd: Vector3<f64>,
+    svf: Svf,
+    /// Contiguous runs of estimation rows `[a, b)`.
+    runs: Vec<(usize, usize)>,
+    est_rows: Vec<bool>,
+    np: usize,
+    lags: usize,
+    coulomb: bool,
+}
+
+/// One run of the estimator on a body path.
+struct Estimated {
+    /// The mean body velocity over each interval (the last row repeats the one before).
+    vbar: Vec<Vector3<f64>>,
+    /// The rim speed below which `sgn` is 0, m/s.
+    eps: f64,
+    /// The final instrumental-variable fits of translation and rotation.
+    fits: [Option<regress::Fit>; 2],
+    /// The RMS of each group's filtered input, V.
+    input_rms: [f64; 2],
+}
+
+/// `[[M11, D11, kS_translation], [M33, D33, kS_rotation]]` of two fits (NaN where absent).
+fn params(fits: &[Option<regress::Fit>; 2]) -> [[f64; 3]; 2] {
+    core::array::from_fn(|g| {
+        core::array::from_fn(|j| {
+            fits[g]
+                .as_ref()
+                .and_then(|f| f.p.get(j).copied())
+                .unwrap_or(f64::NAN)
+        })
+    })
+}
+
+impl Regression<'_> {
+    fn chan(&self, f: impl Fn(usize) -> f64, hold: Hold) -> Vec<[f64; 3]> {
+        let v: Vec<f64> = (0..self.t.len()).map(f).collect();
+        self.svf.apply(self.t, &v, hold)
+    }
+
+    /// The body model of the estimates `p`, the robot file's value for any that is not a
+    /// positive number.
+    fn body(&self, p: &[[f64; 3]; 2]) -> BodyModel {
+        let pos = |v: f64, prior: f64| if v.is_finite() && v > 0.0 { v } else { prior };
+        let ks = |v: f64| if v.is_finite() { v.max(0.0) } else { 0.0 };
+        BodyModel {
+            m: [
+                pos(p[0][0], self.md.x),
+                pos(p[0][0], self.md.y),
+                pos(p[1][0], self.md.z),
+            ],
+            d: [
+                pos(p[0][1], self.dd.x),
+                pos(p[0][1], self.dd.y),
+                pos(p[1][1], self.dd.z),
+            ],
+            c: self.c,
+            ks: [ks(p[0][2]), ks(p[1][2])],
+            b0: self.b0,
+        }
+    }
+
+    /// The regression series of body axis `axis` (0, 1: translation; 2: rotation) with the
+    /// regressand `f`, and the instruments when given.
+    fn series(
+        &self,
+        axis: usize,
+        sf: &Filtered,
+        cf: &Filtered,
+        f: &[[f64; 3]],
+        inst: Option<&(Filtered, Filtered)>,
+    ) -> Vec<Series> {
+        self.runs
+            .iter()
+            .map(|&(a, b)| {
+                let mut ser = Series::default();
+                for k in a..b {
+                    let mut row = vec![sf[axis][k][2], sf[axis][k][1]];
+                    if self.coulomb {
+                        row.push(cf[axis][k][0]);
+                    }
+                    ser.x.push(row);
+                    ser.y.push(f[k][0]);
+                    if let Some((zi, zc)) = inst {
+                        let mut z = vec![zi[axis][k][2], zi[axis][k][1]];
+                        if self.coulomb {
+                            z.push(zc[axis][k][0]);
+                        }
+                        ser.z.push(z);
+                    }
+                }
+                ser
+            })
+            .collect()
+    }
+
+    /// The filtered path and Coulomb columns of a body path `s` with mean velocities `v`.
+    fn filtered(&self, s: &[Vector3<f64>], v: &[Vector3<f64>], eps: f64) -> (Filtered, Filtered) {
+        let sf = (0..3)
+            .map(|i| self.chan(|k| s[k][i], Hold::Linear))
+            .collect();
+        let fric: Vec<Vector3<f64>> = v
+            .iter()
+            .map(|v| {
+                let w = self.b0.transpose() * v;
+                self.b0 * Vector3::from_fn(|i, _| sgn(w[i], eps))
+            })
+            .collect();
+        let cf = (0..3)
+            .map(|i| self.chan(|k| fric[k][i], Hold::Zero))
+            .collect();
+        (sf, cf)
+    }
+
+    /// The noise-free body path of the model `body` under the applied voltages, from the
+    /// velocity `v0`, and its mean velocity over each interval.
+    fn simulated_path(
+        &self,
+        body: &BodyModel,
+        v0: Vector3<f64>,
+        eps: f64,
+    ) -> (Vec<Vector3<f64>>, Vec<Vector3<f64>>) {
+        let n = self.t.len();
+        let v = body.simulate(self.t, self.u, v0, eps);
+        let mut path = vec![Vector3::zeros(); n];
+        for k in 1..n {
+            path[k] = path[k - 1] + Vector3::from(v[k - 1]) * (self.t[k] - self.t[k - 1]);
+        }
+        let vk = (0..n).map(|k| Vector3::from(v[k.min(n - 2)])).collect();
+        (path, vk)
+    }
+
+    /// Least squares, then three refinements by instrumental variables (the model of the last
+    /// estimate simulated under the voltages, its path filtered like the measured one), on the
+    /// body path `s`.
+    fn run(&self, s: &[Vector3<f64>]) -> Estimated {
+        let (t, n, b0, c) = (self.t, self.t.len(), self.b0, self.c);
+        let vbar: Vec<Vector3<f64>> = (0..n)
+            .map(|k| {
+                let k = k.min(n - 2);
+                (s[k + 1] - s[k]) / (t[k + 1] - t[k])
+            })
+            .collect();
+        let wmax = vbar
+            .iter()
+            .map(|v| (b0.transpose() * v).amax())
+            .fold(0.0, f64::max);
+        let eps = 0.01 * wmax.max(1e-12);
+        let tau: Vec<Vector3<f64>> = self.u.iter().map(|u| b0 * Vector3::from(*u)).collect();
+        let fx = self.chan(|k| tau[k].x + c * vbar[k].z * vbar[k].y, Hold::Zero);
+        let fy = self.chan(|k| tau[k].y - c * vbar[k].z * vbar[k].x, Hold::Zero);
+        let fz = self.chan(|k| tau[k].z, Hold::Zero);
+        let (sf, cf) = self.filtered(s, &vbar, eps);
+        let fit = |inst: Option<&(Filtered, Filtered)>| -> [Option<regress::Fit>; 2] {
+            let trans = [
+                self.series(0, &sf, &cf, &fx, inst),
+                self.series(1, &sf, &cf, &fy, inst),
+            ]
+            .concat();
+            [
+                regress::fit(&trans, self.np, self.lags),
+                regress::fit(&self.series(2, &sf, &cf, &fz, inst), self.np, self.lags),
+            ]
+        };
+        let mut fits = fit(None);
+        for _ in 0..3 {
+            let (path, v) = self.simulated_path(&self.body(&params(&fits)), vbar[0], eps);
+            let z = self.filtered(&path, &v, eps);
+            fits = fit(Some(&z));
+        }
+        let rms = |f: &[&[[f64; 3]]]| -> f64 {
+            let mut acc = 0.0;
+            let mut cnt = 0usize;
+            for k in (0..n).filter(|k| self.est_rows[*k]) {
+                for g in f {
+                    acc += g[k][0] * g[k][0];
+                }
+                cnt += 1;
+            }
+            if cnt == 0 {
+                0.0
+            } else {
+                (acc / cnt as f64).sqrt()
+            }
+        };
+        Estimated {
+            vbar,
+            eps,
+            fits,
+            input_rms: [rms(&[&fx, &fy]), rms(&[&fz])],
+        }
+    }
+}
+
+/// The estimator's own bias at the estimates of `est` (a parametric bootstrap without noise):
+/// the identified model (the robot file's value where an estimate is not positive) simulated
+/// under the same voltages and time stamps gives a noise-free path, the estimator is run on it,
+/// and its estimates minus that model's parameters are the bias, per group
+/// `[M, D, kS]` (NaN where a fit is missing). What remains after subtracting it is the
+/// change of the bias between the bootstrap model and the truth: second order.
+fn own_bias(reg: &Regression<'_>, est: &Estimated) -> [[f64; 3]; 2] {
+    let body = reg.body(&params(&est.fits));
+    let model = [
+        [body.m[0], body.d[0], body.ks[0]],
+        [body.m[2], body.d[2], body.ks[1]],
+    ];
+    let (path, _) = reg.simulated_path(&body, est.vbar[0], est.eps);
+    let again = params(&reg.run(&path).fits);
+    core::array::from_fn(|g| core::array::from_fn(|j| again[g][j] - model[g][j]))
 }
 
 /// NRMSE fit in %, MATLAB `compare`: `100 (1 - |y - y_sim| / |y - mean(y)|)`; `None` when `y`
@@ -373,6 +605,18 @@ pub fn identify(
     let w = opts
         .bandwidth
         .unwrap_or_else(|| (2.0 * pole).min(0.5 * std::f64::consts::PI / dt_med));
+    let nyquist = std::f64::consts::PI / dt_med;
+    if w > nyquist {
+        return Err(err(
+            "--filter-bandwidth",
+            format!("{} rad/s", num(w)),
+            &format!(
+                "at most the Nyquist frequency pi / h = {} rad/s of the log's median interval h = {} s",
+                num(nyquist),
+                num(dt_med)
+            ),
+        ));
+    }
     let svf = Svf { bandwidth: w };
     let settle = svf.settling_time();
     let split = t[0] + (1.0 - opts.holdout) * (t[n - 1] - t[0]);
@@ -386,37 +630,6 @@ pub fn identify(
         }
         excluded[k] = saturated[k] || t[k] < bad_until;
     }
-    // A row's filtered values depend on the interval ending at it being good.
-    let s = body_path(log, &model);
-    let vbar: Vec<Vector3<f64>> = (0..n)
-        .map(|k| {
-            let k = k.min(n - 2);
-            (s[k + 1] - s[k]) / (t[k + 1] - t[k])
-        })
-        .collect();
-    let wmax = vbar
-        .iter()
-        .map(|v| (b0.transpose() * v).amax())
-        .fold(0.0, f64::max);
-    let eps = 0.01 * wmax.max(1e-12);
-    let tau: Vec<Vector3<f64>> = u.iter().map(|u| b0 * Vector3::from(*u)).collect();
-    let chan = |f: &dyn Fn(usize) -> f64, hold: Hold| -> Vec<[f64; 3]> {
-        let v: Vec<f64> = (0..n).map(f).collect();
-        svf.apply(t, &v, hold)
-    };
-    let sf: Vec<Vec<[f64; 3]>> = (0..3).map(|i| chan(&|k| s[k][i], Hold::Linear)).collect();
-    let fx = chan(&|k| tau[k].x + c * vbar[k].z * vbar[k].y, Hold::Zero);
-    let fy = chan(&|k| tau[k].y - c * vbar[k].z * vbar[k].x, Hold::Zero);
-    let fz = chan(&|k| tau[k].z, Hold::Zero);
-    let fric: Vec<Vector3<f64>> = vbar
-        .iter()
-        .map(|v| {
-            let w = b0.transpose() * v;
-            b0 * Vector3::from_fn(|i, _| sgn(w[i], eps))
-        })
-        .collect();
-    let cf: Vec<Vec<[f64; 3]>> = (0..3).map(|i| chan(&|k| fric[k][i], Hold::Zero)).collect();
-
     let lags = ((2.0 * settle / dt_med).ceil() as usize).max(1);
     let np = if opts.coulomb { 3 } else { 2 };
     let est_rows: Vec<bool> = (0..n).map(|k| !excluded[k] && t[k] < split).collect();
@@ -434,132 +647,49 @@ pub fn identify(
             k += 1;
         }
     }
-    // Instruments (filtered outputs of the model simulated under the same voltages), once a
-    // first estimate exists: `inst[axis][k]`, `inst_c[axis][k]`.
-    type Filtered = Vec<Vec<[f64; 3]>>;
-    let series =
-        |axis: usize, f: &[[f64; 3]], inst: Option<&(Filtered, Filtered)>| -> Vec<Series> {
-            runs.iter()
-                .map(|&(a, b)| {
-                    let mut ser = Series::default();
-                    for k in a..b {
-                        let mut row = vec![sf[axis][k][2], sf[axis][k][1]];
-                        if opts.coulomb {
-                            row.push(cf[axis][k][0]);
-                        }
-                        ser.x.push(row);
-                        ser.y.push(f[k][0]);
-                        if let Some((zi, zc)) = inst {
-                            let mut z = vec![zi[axis][k][2], zi[axis][k][1]];
-                            if opts.coulomb {
-                                z.push(zc[axis][k][0]);
-                            }
-                            ser.z.push(z);
-                        }
-                    }
-                    ser
-                })
-                .collect()
-        };
-    let trans_series =
-        |inst: Option<&(Filtered, Filtered)>| [series(0, &fx, inst), series(1, &fy, inst)].concat();
-    // The simulated model's filtered path and Coulomb column for the estimates `p`.
-    let instruments = |p: &[[f64; 3]; 2]| -> (Filtered, Filtered) {
-        let pos = |v: f64, prior: f64| if v.is_finite() && v > 0.0 { v } else { prior };
-        let body = BodyModel {
-            m: [pos(p[0][0], md.x), pos(p[0][0], md.y), pos(p[1][0], md.z)],
-            d: [pos(p[0][1], dd.x), pos(p[0][1], dd.y), pos(p[1][1], dd.z)],
-            c,
-            ks: [p[0][2].max(0.0), p[1][2].max(0.0)],
-            b0,
-        };
-        let v = body.simulate(t, &u, vbar[0], eps);
-        let mut path = vec![Vector3::zeros(); n];
-        for k in 1..n {
-            path[k] = path[k - 1] + Vector3::from(v[k - 1]) * (t[k] - t[k - 1]);
-        }
-        let vk = |k: usize| Vector3::from(v[k.min(n - 2)]);
-        let zi = (0..3)
-            .map(|i| chan(&|k| path[k][i], Hold::Linear))
-            .collect();
-        let zc = (0..3)
-            .map(|i| {
-                chan(
-                    &|k| {
-                        let w = b0.transpose() * vk(k);
-                        (b0 * Vector3::from_fn(|j, _| sgn(w[j], eps)))[i]
-                    },
-                    Hold::Zero,
-                )
-            })
-            .collect();
-        (zi, zc)
+    let reg = Regression {
+        t,
+        u: &u,
+        b0,
+        c,
+        md,
+        dd,
+        svf,
+        runs,
+        est_rows,
+        np,
+        lags,
+        coulomb: opts.coulomb,
     };
-    // Least squares first, then three refinements with instruments from the last estimate.
-    let params = |fits: [Option<regress::Fit>; 2]| -> [[f64; 3]; 2] {
-        core::array::from_fn(|g| {
-            let f = &fits[g];
-            core::array::from_fn(|j| {
-                f.as_ref()
-                    .and_then(|f| f.p.get(j).copied())
-                    .unwrap_or(f64::NAN)
-            })
-        })
-    };
-    let mut p_now = params([
-        regress::fit(&trans_series(None), np, lags),
-        regress::fit(&series(2, &fz, None), np, lags),
-    ]);
-    let mut inst = None;
-    for _ in 0..3 {
-        let z = instruments(&p_now);
-        p_now = params([
-            regress::fit(&trans_series(Some(&z)), np, lags),
-            regress::fit(&series(2, &fz, Some(&z)), np, lags),
-        ]);
-        inst = Some(z);
-    }
-    let rms = |f: &[&[[f64; 3]]]| -> f64 {
-        let mut acc = 0.0;
-        let mut cnt = 0usize;
-        for k in (0..n).filter(|k| est_rows[*k]) {
-            for g in f {
-                acc += g[k][0] * g[k][0];
-            }
-            cnt += 1;
-        }
-        if cnt == 0 {
-            0.0
-        } else {
-            (acc / cnt as f64).sqrt()
-        }
+    let est = reg.run(&body_path(log, &model));
+    let (vbar, eps) = (&est.vbar, est.eps);
+    let bias = if opts.bias_correction {
+        own_bias(&reg, &est)
+    } else {
+        [[0.0; 3]; 2]
     };
     let u_scale = u.iter().flatten().fold(0.0f64, |a, v| a.max(v.abs()));
-    let n_est = est_rows.iter().filter(|e| **e).count();
-
+    let n_est = reg.est_rows.iter().filter(|e| **e).count();
     let mut groups = Vec::new();
     let mut estimates = Vec::new();
     let specs: [GroupSpec; 2] = [
         (
             "translation",
-            trans_series(inst.as_ref()),
-            rms(&[&fx, &fy]),
             ["M11", "D11", "kS_translation"],
             ["V s^2/m", "V s/m", "V"],
             [md.x, dd.x],
         ),
         (
             "rotation",
-            series(2, &fz, inst.as_ref()),
-            rms(&[&fz]),
             ["M33", "D33", "kS_rotation"],
             ["V s^2/rad", "V s/rad", "V"],
             [md.z, dd.z],
         ),
     ];
     let mut values: [[Option<(f64, f64)>; 3]; 2] = [[None; 3]; 2];
-    for (gi, (name, ser, input_rms, names, units, prior)) in specs.into_iter().enumerate() {
-        let fit = regress::fit(&ser, np, lags);
+    for (gi, (name, names, units, prior)) in specs.into_iter().enumerate() {
+        let fit = est.fits[gi].clone();
+        let input_rms = est.input_rms[gi];
         let mut reason = None;
         if input_rms <= 1e-3 * u_scale.max(1e-300) {
             reason = Some(format!(
@@ -571,7 +701,13 @@ pub fn identify(
         if reason.is_none() {
             match &fit {
                 None => reason = Some(format!("{} rows, too few", n_est)),
-                Some(f) if f.condition.is_nan() || f.condition >= 1e6 => {
+                Some(f) if f.condition.is_nan() => {
+                    reason = Some(
+                        "its filtered signals are not finite numbers (values in the log too large to compute with)"
+                            .to_string(),
+                    )
+                }
+                Some(f) if f.condition >= 1e6 => {
                     reason = Some(format!(
                         "collinear regressors: condition number {}",
                         num(f.condition)
@@ -611,9 +747,10 @@ pub fn identify(
             reason,
         });
         for j in 0..np {
+            let b = Some(bias[gi][j]).filter(|b| b.is_finite() && ok && fit.is_some());
             let (value, se, sew) = match (&fit, ok) {
                 (Some(f), true) => (
-                    Some(f.p[j]),
+                    Some(f.p[j] - b.unwrap_or(0.0)),
                     Some(f.cov[(j, j)].sqrt()),
                     Some(f.cov_white[(j, j)].sqrt()),
                 ),
@@ -629,6 +766,7 @@ pub fn identify(
                 std_error: se,
                 ci95: value.zip(se).map(|(v, e)| [v - 1.96 * e, v + 1.96 * e]),
                 std_error_white: sew,
+                bias_correction: b,
                 robot_file: if j < 2 { prior[j] } else { 0.0 },
             });
         }
@@ -644,6 +782,28 @@ pub fn identify(
             format!("no direction identifiable ({why})"),
             "a log that moves the robot in translation or rotation with varying voltages (omnipbc excite writes one)",
         ));
+    }
+    if !opts.partial {
+        if let Some((gi, g)) = groups.iter().enumerate().find(|(_, g)| !g.identifiable) {
+            let names: Vec<&str> = estimates[gi * np..(gi + 1) * np]
+                .iter()
+                .map(|e| e.name)
+                .collect();
+            return Err(err(
+                "rows",
+                format!(
+                    "{} not identifiable ({}: {})",
+                    g.name,
+                    names.join(", "),
+                    g.reason.clone().unwrap_or_default()
+                ),
+                &format!(
+                    "a log that also excites {} with varying voltages (omnipbc excite writes one), or --partial to identify the rest and keep the robot file's values for {}",
+                    g.name,
+                    names.join(", ")
+                ),
+            ));
+        }
     }
 
     // The identified body model (robot-file values where not identified).

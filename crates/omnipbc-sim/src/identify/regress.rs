@@ -67,16 +67,29 @@ pub fn fit(series: &[Series], n_params: usize, lags: usize) -> Option<Fit> {
             r += 1;
         }
     }
+    let unusable = |condition: f64| Fit {
+        p: vec![f64::NAN; n_params],
+        cov: DMatrix::from_element(n_params, n_params, f64::NAN),
+        cov_white: DMatrix::from_element(n_params, n_params, f64::NAN),
+        condition,
+        rows,
+        residual_std: f64::NAN,
+    };
+    // Not finite numbers (a log's values too large to compute with): no estimate, NaN
+    // condition (and no SVD, which need not terminate on NaN).
+    let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
+    if !finite(x.as_slice())
+        || !finite(y.as_slice())
+        || series.iter().any(|s| s.z.iter().any(|z| !finite(z)))
+    {
+        return Some(unusable(f64::NAN));
+    }
     let norms: Vec<f64> = (0..n_params).map(|j| x.column(j).norm()).collect();
-    if norms.iter().any(|n| *n == 0.0 || !n.is_finite()) {
-        return Some(Fit {
-            p: vec![f64::NAN; n_params],
-            cov: DMatrix::from_element(n_params, n_params, f64::NAN),
-            cov_white: DMatrix::from_element(n_params, n_params, f64::NAN),
-            condition: f64::INFINITY,
-            rows,
-            residual_std: f64::NAN,
-        });
+    if norms.iter().any(|n| !n.is_finite()) {
+        return Some(unusable(f64::NAN));
+    }
+    if norms.iter().any(|n| *n == 0.0) {
+        return Some(unusable(f64::INFINITY));
     }
     let mut xs = x.clone();
     for (j, norm) in norms.iter().enumerate() {

@@ -56,6 +56,7 @@ pub(crate) struct RawEncoder {
     quadrature: Option<bool>,
     noise_counts: Option<f64>,
     seed: Option<u64>,
+    phase: Option<[f64; 3]>,
 }
 
 // ---------------------------------------------------------------- validation
@@ -317,11 +318,22 @@ pub(crate) fn measurement(
                             "a finite number >= 0 (counts)",
                         ));
                     }
+                    let phase = e.phase.unwrap_or([0.0; 3]);
+                    for (i, f) in phase.iter().enumerate() {
+                        if !(f.is_finite() && (0.0..1.0).contains(f)) {
+                            return Err(ctx.invalid(
+                                &format!("measurement.encoder.phase[{i}]"),
+                                *f,
+                                "a fraction 0 <= f < 1 (counts)",
+                            ));
+                        }
+                    }
                     Some(EncoderSpec {
                         counts_per_revolution: e.counts_per_revolution,
                         quadrature: e.quadrature.unwrap_or(true),
                         noise_counts: noise,
                         seed: e.seed.unwrap_or(0),
+                        phase,
                     })
                 }
             };

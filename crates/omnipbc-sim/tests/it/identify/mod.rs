@@ -182,23 +182,42 @@ fn the_identified_scenario_reproduces_the_true_trajectory() {
     }
 }
 
-/// The coverage of the 95 % intervals over 100 encoder-noise seeds, for both robots, at the
-/// coarse encoder and at the paper's (500 lines, quadrature, 0.1 count jitter); the figures in
-/// docs/identify.md. Slow in a debug build:
+/// `text` with the encoders' start within a count drawn from `seed` (a golden-ratio sequence,
+/// uniform on [0, 1)): an encoder's position against its edges at power-up.
+fn with_encoder_phase(text: &str, seed: u64) -> String {
+    let phase: Vec<String> = (0..3u64)
+        .map(|i| {
+            format!(
+                "{}",
+                ((3 * seed + i) as f64 * 0.618_033_988_749_895).fract()
+            )
+        })
+        .collect();
+    text.replace(
+        "[measurement.encoder]\n",
+        &format!("[measurement.encoder]\nphase = [{}]\n", phase.join(", ")),
+    )
+}
+
+/// The coverage of the 95 % intervals over 100 experiments, for both robots, at the coarse
+/// encoder and at the paper's (500 lines, quadrature, 0.1 count jitter); the figures in
+/// docs/identify.md. Each experiment has its own edge-jitter seed and its own encoder phase
+/// (with 0.1 count of jitter the quantisation error is nearly a fixed function of the path,
+/// so the seeds alone would repeat one realisation of it). Slow in a debug build:
 /// `cargo test --release -p omnipbc-sim --test it identify::interval_coverage -- --ignored --nocapture`.
 #[test]
 #[ignore]
 fn interval_coverage_over_100_seeds() {
     let names = ["M11", "D11", "M33", "D33"];
     let mut failures = Vec::new();
-    for (encoder, must_hold) in [(COARSE, true), ((500, 0.1), false)] {
+    for encoder in [COARSE, (500, 0.1)] {
         for robot in [paper_robot, small_robot] {
             let seeds = 100;
             let mut hits = [0usize; 4];
             let mut hits_white = [0usize; 4];
             let mut name = String::new();
             for seed in 1..=seeds {
-                let text = robot(encoder.0, encoder.1, seed);
+                let text = with_encoder_phase(&robot(encoder.0, encoder.1, seed), seed);
                 let (est, _, s, _) = run_once(&text);
                 name = s.name.clone();
                 for (j, ((v, se, sew), tr)) in est.iter().zip(truth(&s)).enumerate() {
@@ -214,8 +233,8 @@ fn interval_coverage_over_100_seeds() {
                     c,
                     hits_white[j] as f64 / seeds as f64
                 );
-                if must_hold && c < 0.9 {
-                    failures.push(format!("{name} {}: {c}", names[j]));
+                if c < 0.9 {
+                    failures.push(format!("{name} {encoder:?} {}: {c}", names[j]));
                 }
             }
         }
@@ -347,5 +366,6 @@ fn a_torque_constant_in_the_wrong_unit_is_flagged() {
 }
 
 mod filter;
+mod fuzz;
 mod log;
 mod regress;
