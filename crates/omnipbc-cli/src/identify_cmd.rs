@@ -7,7 +7,7 @@ use crate::out::load;
 use crate::outdir::{Mode, OutDir};
 use crate::plots::{err, line_panel, png_and_svg, Drawing, Series, COLORS, LIGHT};
 use crate::Failure;
-use omnipbc_sim::identify::excite::{self, Design};
+use omnipbc_sim::identify::excite::{self, Design, Signal};
 use omnipbc_sim::identify::log::Log;
 use omnipbc_sim::identify::{identify as run_identify, Identification, Options};
 use omnipbc_sim::text::{fixed, quoted_path};
@@ -66,6 +66,7 @@ pub fn identify(
         coulomb,
         bias_correction: !no_bias_correction,
         partial,
+        lags: None,
     };
     let id = run_identify(&log, &robot, &robot_text, &name, &opts)
         .map_err(|e| Failure::Input(e.to_string()))?;
@@ -234,6 +235,7 @@ pub fn excite(
     force: bool,
     amplitude: f64,
     seed: u64,
+    signal: Signal,
     simulate: bool,
 ) -> Result<(), Failure> {
     if !(amplitude > 0.0 && amplitude <= 1.0) {
@@ -247,6 +249,7 @@ pub fn excite(
         &Design {
             amplitude_fraction: amplitude,
             seed,
+            signal,
         },
     );
     let log = if simulate {
@@ -276,8 +279,23 @@ pub fn excite(
         write(&p.join("log.csv"), &String::from_utf8_lossy(&buf))?;
     }
     dir.place(staging)?;
+    let signal_text = match (e.period, e.band) {
+        (Some(p), Some(b)) => format!(
+            "{} of period {} s (x{}), band {} to {} Hz, ",
+            if signal == Signal::Prbs {
+                "PRBS"
+            } else {
+                "multisine"
+            },
+            fixed(p, 2),
+            excite::REPEATS,
+            fixed(b[0], 3),
+            fixed(b[1], 2)
+        ),
+        _ => String::new(),
+    };
     println!(
-        "{}: excitation of {} s at {} s samples, wheel voltages up to {} V ({} % of {} V); validation from t = {} s (identify --holdout {}){} -> {}",
+        "{}: {signal_text}excitation of {} s at {} s samples, wheel voltages up to {} V ({} % of {} V); validation from t = {} s (identify --holdout {}){} -> {}",
         quoted_path(file),
         fixed(e.duration, 2),
         e.sample_time,

@@ -48,6 +48,8 @@ pub struct Options {
     /// Accept a log that identifies one group only (translation or rotation): the other keeps
     /// the robot file's values. Without it such a log is an error.
     pub partial: bool,
+    /// Newey-West lags; `None`: `2 (16 / w) / h` (twice the filter's settling time in rows).
+    pub lags: Option<usize>,
 }
 
 impl Default for Options {
@@ -58,6 +60,7 @@ impl Default for Options {
             coulomb: false,
             bias_correction: true,
             partial: false,
+            lags: None,
         }
     }
 }
@@ -87,8 +90,11 @@ pub struct Estimate {
     pub value: Option<f64>,
     /// Standard error (Newey-West); `None` with the value.
     pub std_error: Option<f64>,
-    /// The 95 % interval `value +- 1.96 std_error`.
+    /// The 95 % interval `value +- t std_error`, `t` the 97.5 % quantile of Student's t with
+    /// `dof` degrees of freedom (1.96 for many).
     pub ci95: Option<[f64; 2]>,
+    /// The effective degrees of freedom of `std_error` (see `regress::Fit::dof`).
+    pub dof: Option<f64>,
     /// The standard error under white equation errors, for comparison.
     pub std_error_white: Option<f64>,
     /// The estimator's own bias at this estimate, subtracted from `value`: the estimator run on
@@ -630,7 +636,10 @@ pub fn identify(
         }
         excluded[k] = saturated[k] || t[k] < bad_until;
     }
-    let lags = ((2.0 * settle / dt_med).ceil() as usize).max(1);
+    let lags = opts
+        .lags
+        .unwrap_or_else(|| (2.0 * settle / dt_med).ceil() as usize)
+        .max(1);
     let np = if opts.coulomb { 3 } else { 2 };
     let est_rows: Vec<bool> = (0..n).map(|k| !excluded[k] && t[k] < split).collect();
     // Contiguous runs of estimation rows.
@@ -748,14 +757,16 @@ pub fn identify(
         });
         for j in 0..np {
             let b = Some(bias[gi][j]).filter(|b| b.is_finite() && ok && fit.is_some());
-            let (value, se, sew) = match (&fit, ok) {
+            let (value, se, sew, dof) = match (&fit, ok) {
                 (Some(f), true) => (
                     Some(f.p[j] - b.unwrap_or(0.0)),
                     Some(f.cov[(j, j)].sqrt()),
                     Some(f.cov_white[(j, j)].sqrt()),
+                    Some(f.dof[j]),
                 ),
-                _ => (None, None, None),
+                _ => (None, None, None, None),
             };
+            let tq = regress::t_quantile(0.975, dof.unwrap_or(f64::INFINITY));
             if let (Some(v), Some(e)) = (value, se) {
                 values[gi][j] = Some((v, e));
             }
@@ -764,7 +775,8 @@ pub fn identify(
                 unit: units[j],
                 value,
                 std_error: se,
-                ci95: value.zip(se).map(|(v, e)| [v - 1.96 * e, v + 1.96 * e]),
+                ci95: value.zip(se).map(|(v, e)| [v - tq * e, v + tq * e]),
+                dof: dof.filter(|d| d.is_finite()),
                 std_error_white: sew,
                 bias_correction: b,
                 robot_file: if j < 2 { prior[j] } else { 0.0 },

@@ -46,6 +46,10 @@ pub struct Fit {
     pub rows: usize,
     /// The standard deviation of the residual.
     pub residual_std: f64,
+    /// Per parameter, the effective degrees of freedom of its Newey-West variance
+    /// (Satterthwaite, over blocks of `L + 1` rows: their number when they contribute alike,
+    /// fewer when a few carry the variance; infinite when the residuals are zero).
+    pub dof: Vec<f64>,
 }
 
 /// Fits `y = X p` over all series; `lags` is Newey-West's `L`. `None` with fewer rows than
@@ -74,6 +78,7 @@ pub fn fit(series: &[Series], n_params: usize, lags: usize) -> Option<Fit> {
         condition,
         rows,
         residual_std: f64::NAN,
+        dof: vec![f64::NAN; n_params],
     };
     // Not finite numbers (a log's values too large to compute with): no estimate, NaN
     // condition (and no SVD, which need not terminate on NaN).
@@ -165,6 +170,40 @@ pub fn fit(series: &[Series], n_params: usize, lags: usize) -> Option<Fit> {
     }
     // Small-sample correction n / (n - p), as for the white covariance.
     let cov = &a_inv * s * a_inv.transpose() * (rows as f64 / dof);
+    // The effective degrees of freedom (Satterthwaite): the estimate's deviation is the sum
+    // of the contributions `c_k = (A^-1 z_k e_k)_j`; summed over blocks of `L + 1` rows (the
+    // span of their correlation) they are nearly independent, and the variance estimate
+    // `sum_b C_b^2` has `2 (sum_b sigma_b^2)^2 / sum_b 2 sigma_b^4` degrees of freedom, with
+    // `sigma_b^4` estimated by `C_b^4 / 3` (normal block sums): `3 (sum C^2)^2 / sum C^4`,
+    // the number of blocks when they are alike, fewer when a few carry the variance.
+    let mut c2 = vec![0.0; n_params];
+    let mut c4 = vec![0.0; n_params];
+    let mut start = 0;
+    for ser in series {
+        let n = ser.y.len();
+        for a in (0..n).step_by(lags + 1) {
+            let mut block = DVector::zeros(n_params);
+            for k in a..(a + lags + 1).min(n) {
+                let zk = DVector::from_iterator(n_params, (0..n_params).map(|j| x[(start + k, j)]));
+                block += zk * e[start + k];
+            }
+            let cb = &a_inv * block;
+            for j in 0..n_params {
+                c2[j] += cb[j] * cb[j];
+                c4[j] += cb[j].powi(4);
+            }
+        }
+        start += n;
+    }
+    let dof_eff = (0..n_params)
+        .map(|j| {
+            if c4[j] > 0.0 {
+                3.0 * c2[j] * c2[j] / c4[j]
+            } else {
+                f64::INFINITY
+            }
+        })
+        .collect();
     Some(Fit {
         p,
         cov,
@@ -172,5 +211,90 @@ pub fn fit(series: &[Series], n_params: usize, lags: usize) -> Option<Fit> {
         condition,
         rows,
         residual_std: s2.sqrt(),
+        dof: dof_eff,
     })
+}
+
+/// The `p` quantile (`0.5 < p < 1`) of Student's t distribution with `nu` degrees of freedom
+/// (real, clamped to at least 1; the normal quantile for infinite `nu`), by bisection on
+/// `1 - F(t) = I_{nu / (nu + t^2)}(nu / 2, 1 / 2) / 2`.
+pub fn t_quantile(p: f64, nu: f64) -> f64 {
+    let tail = 1.0 - p;
+    let nu = nu.max(1.0);
+    let upper = |t: f64| 0.5 * inc_beta(nu / 2.0, 0.5, nu / (nu + t * t));
+    if !nu.is_finite() {
+        return normal_quantile(p);
+    }
+    let (mut lo, mut hi) = (0.0f64, 1.0f64);
+    while upper(hi) > tail && hi < 1e12 {
+        hi *= 2.0;
+    }
+    for _ in 0..200 {
+        let mid = 0.5 * (lo + hi);
+        if upper(mid) > tail {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    0.5 * (lo + hi)
+}
+
+/// The standard normal `p` quantile (`0.5 < p < 1`), by bisection on `erfc`.
+fn normal_quantile(p: f64) -> f64 {
+    let (mut lo, mut hi) = (0.0f64, 40.0f64);
+    for _ in 0..200 {
+        let mid = 0.5 * (lo + hi);
+        if 0.5 * libm::erfc(mid / std::f64::consts::SQRT_2) > 1.0 - p {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    0.5 * (lo + hi)
+}
+
+/// The regularised incomplete beta function `I_x(a, b)` (continued fraction, modified Lentz;
+/// Press et al., Numerical Recipes, 6.4).
+fn inc_beta(a: f64, b: f64, x: f64) -> f64 {
+    if x <= 0.0 {
+        return 0.0;
+    }
+    if x >= 1.0 {
+        return 1.0;
+    }
+    let ln_front =
+        libm::lgamma(a + b) - libm::lgamma(a) - libm::lgamma(b) + a * x.ln() + b * (1.0 - x).ln();
+    let front = ln_front.exp();
+    if x < (a + 1.0) / (a + b + 2.0) {
+        front * beta_cf(a, b, x) / a
+    } else {
+        1.0 - front * beta_cf(b, a, 1.0 - x) / b
+    }
+}
+
+fn beta_cf(a: f64, b: f64, x: f64) -> f64 {
+    const TINY: f64 = 1e-300;
+    let clamp = |v: f64| if v.abs() < TINY { TINY } else { v };
+    let (qab, qap, qam) = (a + b, a + 1.0, a - 1.0);
+    let mut c = 1.0;
+    let mut d = 1.0 / clamp(1.0 - qab * x / qap);
+    let mut h = d;
+    for m in 1..=500 {
+        let m = m as f64;
+        let m2 = 2.0 * m;
+        let aa = m * (b - m) * x / ((qam + m2) * (a + m2));
+        d = 1.0 / clamp(1.0 + aa * d);
+        c = clamp(1.0 + aa / c);
+        h *= d * c;
+        let aa = -(a + m) * (qab + m) * x / ((a + m2) * (qap + m2));
+        d = 1.0 / clamp(1.0 + aa * d);
+        c = clamp(1.0 + aa / c);
+        let del = d * c;
+        h *= del;
+        if (del - 1.0).abs() < 1e-15 {
+            break;
+        }
+    }
+    h
 }

@@ -62,7 +62,8 @@ const ODD: &[&str] = &[
 ];
 
 /// One mutation: `(kind, a, b, text)`, `a` and `b` positions, `text` random characters.
-fn mutate(log: &str, (kind, a, b, text): &(u8, usize, usize, String)) -> String {
+fn mutate(log: &str, m: &(u8, usize, usize, String)) -> String {
+    let (kind, a, b, text) = (m.0, m.1, m.2, &m.3);
     let mut lines: Vec<String> = log.lines().map(str::to_string).collect();
     let n = lines.len();
     let row = 1 + a % (n - 1).max(1);

@@ -95,7 +95,12 @@ fn truth(s: &Scenario) -> [f64; 4] {
 
 /// One simulated experiment identified: (estimate, standard error, white standard error) per
 /// parameter, and the held-out fit.
-type Once = ([(f64, f64, f64); 4], [Option<f64>; 3], Scenario, String);
+type Once = (
+    [(f64, f64, f64, [f64; 2]); 4],
+    [Option<f64>; 3],
+    Scenario,
+    String,
+);
 
 fn run_once(text: &str) -> Once {
     let s = load(text);
@@ -108,6 +113,7 @@ fn run_once(text: &str) -> Once {
             e.value.expect("identified"),
             e.std_error.expect("identified"),
             e.std_error_white.expect("identified"),
+            e.ci95.expect("identified"),
         )
     });
     (est, id.fit_percent, s, id.scenario_toml)
@@ -123,7 +129,7 @@ fn paper_and_small_robots_are_identified_within_their_intervals() {
         for seed in 1..=2 {
             let text = robot(COARSE.0, COARSE.1, seed);
             let (est, fit, s, _) = run_once(&text);
-            for ((v, se, _), tr) in est.iter().zip(truth(&s)) {
+            for ((v, se, _, _), tr) in est.iter().zip(truth(&s)) {
                 // |z| < 4: a fixed-seed check of the scale of the intervals (coverage is
                 // measured over 100 seeds in `interval_coverage_over_100_seeds`).
                 assert!(
@@ -215,22 +221,25 @@ fn interval_coverage_over_100_seeds() {
             let seeds = 100;
             let mut hits = [0usize; 4];
             let mut hits_white = [0usize; 4];
+            let mut hits_normal = [0usize; 4];
             let mut name = String::new();
             for seed in 1..=seeds {
                 let text = with_encoder_phase(&robot(encoder.0, encoder.1, seed), seed);
                 let (est, _, s, _) = run_once(&text);
                 name = s.name.clone();
-                for (j, ((v, se, sew), tr)) in est.iter().zip(truth(&s)).enumerate() {
-                    hits[j] += usize::from((v - tr).abs() <= 1.96 * se);
+                for (j, ((v, se, sew, ci), tr)) in est.iter().zip(truth(&s)).enumerate() {
+                    hits[j] += usize::from(ci[0] <= tr && tr <= ci[1]);
+                    hits_normal[j] += usize::from((v - tr).abs() <= 1.96 * se);
                     hits_white[j] += usize::from((v - tr).abs() <= 1.96 * sew);
                 }
             }
             for j in 0..4 {
                 let c = hits[j] as f64 / seeds as f64;
                 eprintln!(
-                    "{name} encoder {encoder:?}: {} coverage {:.2} (white intervals {:.2})",
+                    "{name} encoder {encoder:?}: {} coverage {:.2} (normal quantile {:.2}, white intervals {:.2})",
                     names[j],
                     c,
+                    hits_normal[j] as f64 / seeds as f64,
                     hits_white[j] as f64 / seeds as f64
                 );
                 if c < 0.9 {
