@@ -181,9 +181,14 @@ enum Command {
         /// The largest wheel voltage as a fraction of the voltage limit.
         #[arg(long, default_value_t = 0.5)]
         amplitude: f64,
-        /// Seed of the validation block's random levels.
+        /// Seed of the validation block's random levels (and of the multisine's phases, the
+        /// PRBS's start).
         #[arg(long, default_value_t = 1)]
         seed: u64,
+        /// The estimation part: ramps and steps per direction (SysId), a maximum-length PRBS
+        /// or a random-phase multisine in all directions at once (docs/identify.md).
+        #[arg(long, default_value = "steps", value_parser = ["steps", "prbs", "multisine"])]
+        signal: String,
         /// Simulate the experiment on the scenario's plant and write log.csv.
         #[arg(long)]
         simulate: bool,
@@ -275,8 +280,21 @@ fn main() -> ExitCode {
             force,
             amplitude,
             seed,
+            signal,
             simulate,
-        } => identify_cmd::excite(&file, &out, force, amplitude, seed, simulate),
+        } => identify_cmd::excite(
+            &file,
+            &out,
+            force,
+            amplitude,
+            seed,
+            match signal.as_str() {
+                "prbs" => omnipbc_sim::identify::excite::Signal::Prbs,
+                "multisine" => omnipbc_sim::identify::excite::Signal::Multisine,
+                _ => omnipbc_sim::identify::excite::Signal::Steps,
+            },
+            simulate,
+        ),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

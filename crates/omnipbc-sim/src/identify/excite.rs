@@ -16,13 +16,31 @@ use nalgebra::Vector3;
 use omnipbc_core::{ControlOutput, Controller, Measurement, RefSample};
 use serde::Serialize;
 
+/// The signal of the estimation part.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Signal {
+    /// Quasistatic ramps and dynamic steps per direction, forwards and backwards (SysId).
+    #[default]
+    Steps,
+    /// A maximum-length pseudo-random binary sequence in each direction at once, the same
+    /// sequence shifted by a third of its period between directions.
+    Prbs,
+    /// A random-phase multisine in each direction at once, on interleaved harmonics (x on
+    /// `1, 4, 7, ...`, y on `2, 5, 8, ...`, rotation on `3, 6, 9, ...` of `1 / period`).
+    Multisine,
+}
+
 /// The experiment's settings.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Design {
     /// The largest wheel voltage as a fraction of the voltage limit (0 < f <= 1).
     pub amplitude_fraction: f64,
-    /// Seed of the validation block's levels and durations.
+    /// Seed of the validation block's levels and durations, and of the multisine's phases and
+    /// the PRBS's start.
     pub seed: u64,
+    /// The estimation part's signal.
+    pub signal: Signal,
 }
 
 impl Default for Design {
@@ -30,6 +48,102 @@ impl Default for Design {
         Design {
             amplitude_fraction: 0.5,
             seed: 1,
+            signal: Signal::Steps,
+        }
+    }
+}
+
+/// How often the PRBS or multisine period repeats (the first one holds the start-up).
+pub const REPEATS: usize = 3;
+
+/// `(order, tap)` of maximum-length Fibonacci shift registers `x^order + x^tap + 1`.
+const TAPS: [(u32, u32); 10] = [
+    (5, 3),
+    (6, 5),
+    (7, 6),
+    (9, 5),
+    (10, 7),
+    (11, 9),
+    (15, 14),
+    (17, 14),
+    (18, 11),
+    (20, 17),
+];
+
+/// The maximum-length sequence (`2^order - 1` values of +-1) of the shift register
+/// `x^order + x^tap + 1` started at `state` (nonzero, taken modulo `2^order`); `None` for an
+/// order without a listed tap.
+pub fn max_length_sequence(order: u32, state: u64) -> Option<Vec<f64>> {
+    let &(n, m) = TAPS.iter().find(|(n, _)| *n == order)?;
+    let mask = (1u64 << n) - 1;
+    let mut s = (state & mask).max(1);
+    Some(
+        (0..mask)
+            .map(|_| {
+                let bit = ((s >> (n - 1)) ^ (s >> (m - 1))) & 1;
+                s = ((s << 1) | bit) & mask;
+                if bit == 1 {
+                    1.0
+                } else {
+                    -1.0
+                }
+            })
+            .collect(),
+    )
+}
+
+/// The broadband part: per sample, the body-direction signals (each of peak about 1), its
+/// period and band (Hz).
+fn broadband(
+    signal: Signal,
+    dt: f64,
+    fast_pole: f64,
+    slow_tc: f64,
+    seed: u64,
+) -> (Vec<Vector3<f64>>, f64, [f64; 2]) {
+    let f_hi = (2.0 * fast_pole / core::f64::consts::TAU).min(0.25 / dt);
+    let mut rng = SplitMix64::new(seed ^ 0x6d75_6c74_6973_696e);
+    match signal {
+        Signal::Prbs => {
+            // A bit lasts `m` samples: the held sequence's spectrum `sinc^2(pi f T_b)` stays
+            // within 3 dB up to 0.44 / T_b >= f_hi.
+            let m = ((0.44 / (f_hi * dt)).floor() as usize).max(1);
+            let tb = m as f64 * dt;
+            let want = (10.0f64).max(100.0 * slow_tc) / tb;
+            let &(order, _) = TAPS
+                .iter()
+                .find(|(n, _)| ((1u64 << n) - 1) as f64 >= want)
+                .unwrap_or(&TAPS[TAPS.len() - 1]);
+            let seq = max_length_sequence(order, rng.next_u64()).unwrap_or_default();
+            let n = seq.len();
+            let period = (n * m) as f64 * dt;
+            let one: Vec<Vector3<f64>> = (0..n * m)
+                .map(|j| {
+                    let b = j / m;
+                    Vector3::from_fn(|d, _| seq[(b + d * n / 3) % n])
+                })
+                .collect();
+            (one, period, [1.0 / period, 0.44 / tb])
+        }
+        Signal::Multisine | Signal::Steps => {
+            let samples = ((10.0f64).max(100.0 * slow_tc) / dt).ceil() as usize;
+            let period = samples as f64 * dt;
+            let top = (f_hi * period).floor() as usize;
+            let phases: Vec<f64> = (0..=top)
+                .map(|_| core::f64::consts::TAU * rng.next_f64())
+                .collect();
+            let one: Vec<Vector3<f64>> = (0..samples)
+                .map(|j| {
+                    let t = j as f64 * dt;
+                    let mut v = Vector3::zeros();
+                    for (k, ph) in phases.iter().enumerate().skip(1) {
+                        let w = core::f64::consts::TAU * k as f64 / period;
+                        v[(k - 1) % 3] += (w * t + ph).cos();
+                    }
+                    v
+                })
+                .collect();
+            (one, period, [1.0 / period, top as f64 / period])
         }
     }
 }
@@ -48,6 +162,14 @@ pub struct Segment {
 /// A voltage sequence, one value per sample, held (zero-order hold).
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Experiment {
+    /// The estimation part's signal.
+    pub signal: Signal,
+    /// s, the period of the PRBS or multisine (repeated [`REPEATS`] times); `None` for steps.
+    pub period: Option<f64>,
+    /// Hz, the band the PRBS or multisine covers: `[1 / period, f_hi]`, `f_hi` twice the
+    /// fastest pole `D/M` (at most a quarter of the sample rate); for the PRBS the upper end is
+    /// `0.44 / T_b`, where the held sequence's spectrum is 3 dB down.
+    pub band: Option<[f64; 2]>,
     /// s, the sample time.
     pub sample_time: f64,
     /// s, the total length.
@@ -106,7 +228,33 @@ pub fn design(s: &Scenario, d: &Design) -> Experiment {
             }
             *now += n;
         };
-    for (i, dir) in dirs.iter().enumerate() {
+    let mut broad = None;
+    if d.signal != Signal::Steps {
+        let fast = (dd.x / md.x).max(dd.z / md.z);
+        let slow = tau.iter().fold(0.0f64, |a, t| a.max(*t));
+        let (one, period, band) = broadband(d.signal, dt, fast, slow, d.seed);
+        // Wheel voltages, scaled so that the largest is the amplitude.
+        let u: Vec<Vector3<f64>> = one
+            .iter()
+            .map(|b| dirs[0] * b.x + dirs[1] * b.y + dirs[2] * b.z)
+            .collect();
+        let peak = u.iter().fold(0.0f64, |a, v| a.max(v.amax())).max(1e-300);
+        let vals: Vec<Vector3<f64>> = (0..REPEATS)
+            .flat_map(|_| u.iter().map(|v| v * (amp / peak)))
+            .collect();
+        let name = if d.signal == Signal::Prbs {
+            "prbs"
+        } else {
+            "multisine"
+        };
+        push(name.into(), vals, &mut segments, &mut now);
+        broad = Some((period, band));
+    }
+    for (i, dir) in dirs
+        .iter()
+        .enumerate()
+        .filter(|_| d.signal == Signal::Steps)
+    {
         let (t_ramp, t_step, t_rest) = (
             (20.0 * tau[i]).max(2.0),
             (10.0 * tau[i]).max(1.0),
@@ -180,6 +328,9 @@ pub fn design(s: &Scenario, d: &Design) -> Experiment {
         .find(|s| s.name == "validation")
         .map_or(0.0, |s| s.start);
     Experiment {
+        signal: d.signal,
+        period: broad.map(|b| b.0),
+        band: broad.map(|b| b.1),
         sample_time: dt,
         duration,
         amplitude: amp,
