@@ -289,7 +289,10 @@ impl BodyModel {
             // After 50 slow time constants the velocity has settled (to e^-50); the rest of a
             // longer interval (a gap in the log) moves at that velocity.
             let active = dt.min(50.0 * slow);
-            let n = (active / (0.02 * tc)).ceil().clamp(1.0, 1e5) as usize;
+            // Steps of 0.02 tc, at most 2000 per interval (RK4 stays stable up to 2.8 tc, so to
+            // a time constant of 1/5000 of the interval; a model faster than that, from a
+            // nonsensical estimate, may diverge, and its non-finite signals are reported).
+            let n = (active / (0.02 * tc)).ceil().clamp(1.0, 2000.0) as usize;
             let h = active / n as f64;
             let tau = self.b0 * Vector3::from(u[k]);
             let mut disp = Vector3::zeros();

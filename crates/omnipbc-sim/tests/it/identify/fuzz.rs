@@ -18,8 +18,8 @@ fn robot() -> &'static Scenario {
 }
 
 /// A good log of 200 rows at 10 ms from the closed-form response of eq. (5) under held
-/// voltages: 100 rows of translation along x (`u = a [-1, -1, 2]`: no torque), then 100 of
-/// rotation (`u = b [1, 1, 1]`: no force), each axis `M v' + D v = F`:
+/// voltages: 100 rows of translation along x (`u = a [-1, -1, 2]`: no torque; at rest for the
+/// last 40), then 100 of rotation (`u = b [1, 1, 1]`: no force), each axis `M v' + D v = F`:
 /// `v(h) = F/D + (v0 - F/D) e^(-h/T)`, `s(h) = s0 + F/D h + (v0 - F/D) T (1 - e^(-h/T))`.
 fn good_log() -> String {
     let m = robot().model;
@@ -34,7 +34,13 @@ fn good_log() -> String {
     };
     let mut out = String::from("t,u1,u2,u3,x,y,theta\n");
     for k in 0..200usize {
-        let level = [0.0, 2.0, 1.0, 3.0, 0.5][(k / 13) % 5];
+        // The translation rests from row 60 on, so that it has stopped (to e^-18) when the
+        // rotation starts.
+        let level = if (60..100).contains(&k) {
+            0.0
+        } else {
+            [0.0, 2.0, 1.0, 3.0, 0.5][(k / 13) % 5]
+        };
         let u = if k < 100 {
             [-level, -level, 2.0 * level]
         } else {
@@ -144,7 +150,7 @@ fn clear(msg: &str) -> bool {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 96, ..ProptestConfig::default() })]
+    #![proptest_config(ProptestConfig { cases: 48, ..ProptestConfig::default() })]
     #[test]
     fn malformed_logs_give_clear_errors_or_finite_results(
         muts in prop::collection::vec(

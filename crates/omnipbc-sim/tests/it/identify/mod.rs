@@ -374,8 +374,8 @@ fn a_torque_constant_in_the_wrong_unit_is_flagged() {
     assert!(w[0].contains("factor 1002.964"), "{}", w[0]);
 }
 
-mod signals;
 mod filter;
 mod fuzz;
 mod log;
 mod regress;
+mod signals;
