@@ -107,14 +107,14 @@ fn an_unexcited_rotation_is_reported_not_identifiable() {
         .collect();
     std::fs::write(tmp.path().join("x.csv"), kept.join("\n") + "\n").expect("write");
     let id = tmp.path().join("id");
-    let args = [
-        "identify".as_ref(),
+    let args: [std::ffi::OsString; 7] = [
+        "identify".into(),
         tmp.path().join("x.csv").into_os_string(),
-        "--robot".as_ref(),
+        "--robot".into(),
         robot.clone().into_os_string(),
-        "--out".as_ref(),
+        "--out".into(),
         id.clone().into_os_string(),
-        "--no-plots".as_ref(),
+        "--no-plots".into(),
     ];
     let strict: Vec<&std::ffi::OsStr> = args.iter().map(|a| a.as_os_str()).collect();
     let o = omnipbc(&strict);
@@ -177,7 +177,10 @@ fn malformed_logs_exit_2_with_a_clear_message() {
                 .collect();
             let col = rng.below(fields.len());
             match rng.below(8) {
-                0 => lines[row].truncate(rng.below(lines[row].len() + 1)),
+                0 => {
+                    let cut = rng.below(lines[row].len() + 1);
+                    lines[row].truncate(cut);
+                }
                 1 => {
                     fields[col] = rng
                         .pick(&["NaN", "inf", "-1e308", "1e300", "x"])

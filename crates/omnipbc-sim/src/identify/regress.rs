@@ -93,7 +93,7 @@ pub fn fit(series: &[Series], n_params: usize, lags: usize) -> Option<Fit> {
     if norms.iter().any(|n| !n.is_finite()) {
         return Some(unusable(f64::NAN));
     }
-    if norms.iter().any(|n| *n == 0.0) {
+    if norms.contains(&0.0) {
         return Some(unusable(f64::INFINITY));
     }
     let mut xs = x.clone();

@@ -54,18 +54,23 @@ fn body_inputs(s: &omnipbc_sim::scenario::Scenario, e: &excite::Experiment) -> [
     })
 }
 
+/// The default experiment with `signal`.
+fn design(s: &omnipbc_sim::scenario::Scenario, signal: Signal) -> excite::Experiment {
+    excite::design(
+        s,
+        &Design {
+            signal,
+            ..Design::default()
+        },
+    )
+}
+
 #[test]
 fn broadband_signals_stay_within_the_limit_and_cover_their_band() {
     let s = load(&paper_robot(COARSE.0, COARSE.1, 1));
     let limit = s.voltage_limit.expect("24 V");
     for signal in [Signal::Prbs, Signal::Multisine] {
-        let e = excite::design(
-            &s,
-            &Design {
-                signal,
-                ..Design::default()
-            },
-        );
+        let e = design(&s, signal);
         let peak = e.u.iter().flatten().fold(0.0f64, |a, v| a.max(v.abs()));
         assert!(
             peak <= 0.5 * limit * (1.0 + 1e-12) && peak > 0.49 * limit,
@@ -125,13 +130,7 @@ fn broadband_experiments_identify_the_robot() {
     let text = paper_robot(COARSE.0, COARSE.1, 3);
     let s = load(&text);
     for signal in [Signal::Prbs, Signal::Multisine] {
-        let e = excite::design(
-            &s,
-            &Design {
-                signal,
-                ..Design::default()
-            },
-        );
+        let e = design(&s, signal);
         let log = excite::simulate(&s, &e).expect("simulates");
         let id = identify(
             &log,
