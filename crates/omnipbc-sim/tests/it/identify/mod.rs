@@ -150,7 +150,7 @@ fn paper_and_small_robots_are_identified_within_their_intervals() {
 
 /// The identified scenario, run open loop on the validation voltages, follows the true robot:
 /// the largest pose difference over the whole experiment (35 s and 48 s) stays below 1 mm and
-/// 1 mrad (measured: 3.3 um and 11 urad for the paper robot, 0.12 mm and 0.26 mrad for the small one).
+/// 1 mrad (measured: 3.7 um and 12 urad for the paper robot, 0.12 mm and 0.26 mrad for the small one).
 #[test]
 fn the_identified_scenario_reproduces_the_true_trajectory() {
     use omnipbc_sim::identify::excite::Playback;
