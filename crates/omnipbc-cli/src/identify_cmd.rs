@@ -41,6 +41,7 @@ pub fn identify(
     coulomb: bool,
     no_bias_correction: bool,
     partial: bool,
+    refine: bool,
     plots: bool,
 ) -> Result<(), Failure> {
     if !(0.0..1.0).contains(&holdout) {
@@ -67,6 +68,7 @@ pub fn identify(
         bias_correction: !no_bias_correction,
         partial,
         lags: None,
+        refine,
     };
     let id = run_identify(&log, &robot, &robot_text, &name, &opts)
         .map_err(|e| Failure::Input(e.to_string()))?;
@@ -183,6 +185,39 @@ fn summary(id: &Identification) -> String {
         .collect::<Vec<_>>()
         .join(", ");
     let _ = writeln!(s, "held-out fit (NRMSE, as MATLAB compare): {fit}");
+    if let Some(r) = &id.refined {
+        let _ = writeln!(
+            s,
+            "output-error refinement ({} simulations, {}): weighted RMS error {} -> {}",
+            r.evaluations,
+            r.termination,
+            fixed(r.rms_before, 6),
+            fixed(r.rms_after, 6)
+        );
+        for e in &r.estimates {
+            let _ = writeln!(
+                s,
+                "{:<16} {:>14} {:>12} {:>30}  (from {})",
+                e.name,
+                fixed(e.value, 6),
+                fixed(e.std_error, 6),
+                format!("[{}, {}]", fixed(e.ci95[0], 6), fixed(e.ci95[1], 6)),
+                fixed(e.start, 6)
+            );
+        }
+        let fit = |f: &[Option<f64>; 3]| {
+            f.iter()
+                .map(|f| f.map_or("-".into(), |f| format!("{} %", fixed(f, 2))))
+                .collect::<Vec<_>>()
+                .join(", ")
+        };
+        let _ = writeln!(
+            s,
+            "held-out fit before and after: {} -> {}",
+            fit(&r.fit_percent_before),
+            fit(&r.fit_percent_after)
+        );
+    }
     s
 }
 

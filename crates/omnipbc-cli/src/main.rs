@@ -162,6 +162,10 @@ enum Command {
         /// robot file's values (without it, such a log is an error).
         #[arg(long)]
         partial: bool,
+        /// Refine the estimates by output error (simulate the model over the log's voltages and
+        /// minimise the velocity error by Levenberg-Marquardt); reported in identified.json.
+        #[arg(long)]
+        refine: bool,
         /// Skip the plot.
         #[arg(long)]
         no_plots: bool,
@@ -261,6 +265,7 @@ fn main() -> ExitCode {
             coulomb,
             no_bias_correction,
             partial,
+            refine,
             no_plots,
         } => identify_cmd::identify(
             &log,
@@ -272,6 +277,7 @@ fn main() -> ExitCode {
             coulomb,
             no_bias_correction,
             partial,
+            refine,
             !no_plots,
         ),
         Command::Excite {

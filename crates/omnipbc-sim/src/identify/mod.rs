@@ -21,6 +21,7 @@
 pub mod excite;
 pub mod filter;
 pub mod log;
+pub mod refine;
 pub mod regress;
 
 use crate::scenario::Scenario;
@@ -50,6 +51,8 @@ pub struct Options {
     pub partial: bool,
     /// Newey-West lags; `None`: `2 (16 / w) / h` (twice the filter's settling time in rows).
     pub lags: Option<usize>,
+    /// Refine the estimates by output error ([`refine`]).
+    pub refine: bool,
 }
 
 impl Default for Options {
@@ -61,6 +64,7 @@ impl Default for Options {
             bias_correction: true,
             partial: false,
             lags: None,
+            refine: false,
         }
     }
 }
@@ -206,6 +210,9 @@ pub struct Identification {
     /// `sqrt(D33 / (2 D11))`: the contact radius the two damping estimates imply (eq. 5
     /// makes it `L_0`), m.
     pub implied_contact_radius: Option<f64>,
+    /// The output-error refinement (with [`Options::refine`]); `None` without it, or when
+    /// the model's simulation fails at the start.
+    pub refined: Option<refine::Refinement>,
 }
 
 /// A regression group: name, parameter names and units, and the robot file's (M, D).
@@ -257,7 +264,7 @@ fn sgn(v: f64, eps: f64) -> f64 {
 
 /// The body-frame model the estimates stand for, for simulation.
 #[derive(Clone, Copy, Debug)]
-struct BodyModel {
+pub(crate) struct BodyModel {
     m: [f64; 3],
     d: [f64; 3],
     c: f64,
@@ -849,6 +856,25 @@ pub fn identify(
         nrmse_fit(&y, &ys)
     });
 
+    let refined = if opts.refine {
+        refine_output_error(
+            &body,
+            &values,
+            np,
+            t,
+            &u,
+            vbar,
+            eps,
+            &saturated,
+            split,
+            &estimates,
+            fit_percent,
+            &val,
+        )
+    } else {
+        None
+    };
+
     let (table1, scenario_toml) = table1(robot, robot_text, &values)?;
     let implied_contact_radius = match (values[0][1], values[1][1]) {
         (Some(d11), Some(d33)) if d33.0 > 0.0 => Some((d33.0 / (2.0 * d11.0)).sqrt()),
@@ -878,6 +904,106 @@ pub fn identify(
         validation: val,
         scenario_toml,
         implied_contact_radius,
+        refined,
+    })
+}
+
+/// The output-error refinement of [`refine`] from the identified body model `body`: the
+/// parameters of the identified groups are free, the rows compared are those of the
+/// estimation part that are not saturated, each axis weighted by 1 / the RMS of its measured
+/// velocity there; the held-out fit before and after on the rows of `val`.
+#[allow(clippy::too_many_arguments)]
+fn refine_output_error(
+    body: &BodyModel,
+    values: &[[Option<(f64, f64)>; 3]; 2],
+    np: usize,
+    t: &[f64],
+    u: &[[f64; 3]],
+    vbar: &[Vector3<f64>],
+    eps: f64,
+    saturated: &[bool],
+    split: f64,
+    estimates: &[Estimate],
+    fit_before: [Option<f64>; 3],
+    val: &[ValidationRow],
+) -> Option<refine::Refinement> {
+    let n = t.len();
+    let mut slots = Vec::new();
+    let mut start = Vec::new();
+    let mut names = Vec::new();
+    for (g, group) in values.iter().enumerate() {
+        for (j, v) in group.iter().enumerate().take(np) {
+            if let Some((p, _)) = v {
+                slots.push((g, j));
+                // kS may be near zero: its scale is at least 1 mV.
+                start.push(if j == 2 {
+                    p.abs().max(1e-3).copysign(*p)
+                } else {
+                    *p
+                });
+                names.push(estimates[g * np + j].name);
+            }
+        }
+    }
+    let rows: Vec<usize> = (0..n - 1)
+        .filter(|&k| t[k] < split && !saturated[k])
+        .collect();
+    let weight: [f64; 3] = core::array::from_fn(|a| {
+        let ms = rows.iter().map(|&k| vbar[k][a].powi(2)).sum::<f64>() / rows.len().max(1) as f64;
+        if ms > 0.0 && ms.is_finite() {
+            1.0 / ms.sqrt()
+        } else {
+            0.0
+        }
+    });
+    let m = slots.len();
+    let problem = refine::OutputError {
+        base: *body,
+        slots,
+        start: start.clone(),
+        x: nalgebra::DVector::from_element(m, 1.0),
+        t,
+        u,
+        v0: vbar[0],
+        eps,
+        vbar,
+        rows,
+        weight,
+    };
+    let (problem, cov, rms_before, rms_after, evaluations, termination) =
+        refine::minimise(problem)?;
+    let sim = problem.simulate(&problem.x);
+    let fit_after = core::array::from_fn(|i| {
+        if val.len() < 2 {
+            return None;
+        }
+        let y: Vec<f64> = val.iter().map(|r| r.measured[i]).collect();
+        let idx: Vec<usize> = (0..n - 1).filter(|k| t[*k] >= split).collect();
+        let ys: Vec<f64> = idx.iter().map(|&k| sim[k][i]).collect();
+        nrmse_fit(&y, &ys)
+    });
+    let estimates = (0..m)
+        .map(|i| {
+            let value = start[i] * problem.x[i];
+            let se = start[i].abs() * cov[(i, i)].sqrt();
+            let p0 = values[problem.slots[i].0][problem.slots[i].1].map_or(f64::NAN, |v| v.0);
+            refine::Refined {
+                name: names[i],
+                start: p0,
+                value,
+                std_error: se,
+                ci95: [value - 1.96 * se, value + 1.96 * se],
+            }
+        })
+        .collect();
+    Some(refine::Refinement {
+        estimates,
+        rms_before,
+        rms_after,
+        fit_percent_before: fit_before,
+        fit_percent_after: fit_after,
+        evaluations,
+        termination,
     })
 }
 

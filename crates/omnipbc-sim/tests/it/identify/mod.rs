@@ -377,5 +377,6 @@ fn a_torque_constant_in_the_wrong_unit_is_flagged() {
 mod filter;
 mod fuzz;
 mod log;
+mod refine;
 mod regress;
 mod signals;
