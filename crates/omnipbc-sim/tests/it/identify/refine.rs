@@ -4,15 +4,13 @@ use super::{load, paper_robot, small_robot, truth, COARSE};
 use omnipbc_sim::identify::excite::{self, Design};
 use omnipbc_sim::identify::{identify, Options};
 
-const REFINE: Options = Options {
-    holdout: 0.3,
-    bandwidth: None,
-    coulomb: false,
-    bias_correction: true,
-    partial: false,
-    lags: None,
-    refine: true,
-};
+/// The default options with the refinement.
+fn refine() -> Options {
+    Options {
+        refine: true,
+        ..Options::default()
+    }
+}
 
 /// A log of eq. (5) with encoder noise and nothing unmodelled (both robots, coarse encoder,
 /// two seeds): the refined estimates hold the truth (the robot's eq. (5) coefficients) in
@@ -25,7 +23,7 @@ fn refinement_converges_to_the_truth_within_its_intervals() {
             let s = load(&text);
             let e = excite::design(&s, &Design::default());
             let log = excite::simulate(&s, &e).expect("simulates");
-            let id = identify(&log, &s, &text, "log.csv", &REFINE).expect("identifies");
+            let id = identify(&log, &s, &text, "log.csv", &refine()).expect("identifies");
             let r = id.refined.expect("refined");
             assert!(
                 r.rms_after <= r.rms_before,
@@ -58,7 +56,7 @@ fn refinement_improves_the_fit_on_the_paper_experiment() {
     let s = load(text);
     let e = excite::design(&s, &Design::default());
     let log = excite::simulate(&s, &e).expect("simulates");
-    let id = identify(&log, &s, text, "log.csv", &REFINE).expect("identifies");
+    let id = identify(&log, &s, text, "log.csv", &refine()).expect("identifies");
     let r = id.refined.expect("refined");
     assert!(
         r.rms_after < r.rms_before,
