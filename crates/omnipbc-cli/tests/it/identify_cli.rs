@@ -74,6 +74,31 @@ fn a_simulated_log_is_identified_and_its_scenario_loads() {
     }
     let o = omnipbc(&["model".as_ref(), id.join("identified.toml").as_os_str()]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    // --refine: the output-error estimates in identified.json and the summary, also within
+    // 1e-4 of the truth on this noise-free log.
+    let refined = tmp.path().join("refined");
+    let o = omnipbc(&[
+        "identify".as_ref(),
+        ex.join("log.csv").as_os_str(),
+        "--robot".as_ref(),
+        robot.as_os_str(),
+        "--out".as_ref(),
+        refined.as_os_str(),
+        "--no-plots".as_ref(),
+        "--refine".as_ref(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("output-error refinement"));
+    let doc: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(refined.join("identified.json")).expect("json"),
+    )
+    .expect("valid JSON");
+    let est = doc["refined"]["estimates"].as_array().expect("refined");
+    for (e, (name, tr)) in est.iter().zip(truth) {
+        assert_eq!(e["name"], name);
+        let v = e["value"].as_f64().expect("value");
+        assert!(((v - tr) / tr).abs() < 1e-4, "{name}: {v} vs {tr}");
+    }
 }
 
 /// A log that only translates (the rotation's voltages sum to zero): without `--partial`, exit 2

@@ -246,6 +246,32 @@ fn bad_keys_are_named() {
         error_key(&with(&[], "\n[measurement]\nkind = \"odometry\"\n[measurement.encoder]\ncounts_per_revolution = 0\n")),
         "measurement.encoder.counts_per_revolution"
     );
+    assert_eq!(
+        error_key(&with(&[], "\n[measurement]\nkind = \"odometry\"\n[measurement.encoder]\ncounts_per_revolution = 500\nphase = [0.0, 1.0, 0.5]\n")),
+        "measurement.encoder.phase[1]"
+    );
+}
+
+/// `phase`: the count is `floor(phi N / (2 pi) + phase)`. With `N` = 4 x 100 x 1 = 400 counts
+/// per wheel turn, `phi = 2 pi 2.7 / 400` (2.7 counts) reads 2 at phases 0 and 0.29, 3 at 0.31
+/// and 0.99 (the edge is at 0.3).
+#[test]
+fn the_encoder_phase_shifts_the_count() {
+    use omnipbc_sim::hardware::EncoderSpec;
+    use omnipbc_sim::odometry::Encoders;
+    let phi = core::f64::consts::TAU * 2.7 / 400.0;
+    for (phase, count) in [(0.0, 2), (0.29, 2), (0.31, 3), (0.99, 3)] {
+        let spec = EncoderSpec {
+            counts_per_revolution: 100,
+            quadrature: true,
+            noise_counts: 0.0,
+            seed: 0,
+            phase: [phase; 3],
+        };
+        let mut enc = Encoders::new(&spec, 1.0);
+        let c = enc.counts(&nalgebra::Vector3::new(phi, phi, phi));
+        assert_eq!(c, [count; 3], "phase {phase}");
+    }
 }
 
 proptest! {
