@@ -25,6 +25,27 @@ fn simulated(dir: &std::path::Path, robot: &std::path::Path) -> std::path::PathB
     ex
 }
 
+/// `omnipbc identify LOG --robot ROBOT --out OUT EXTRA...`, which must succeed.
+fn identify(
+    log: &std::path::Path,
+    robot: &std::path::Path,
+    out: &std::path::Path,
+    extra: &[&str],
+) -> std::process::Output {
+    let mut args: Vec<&std::ffi::OsStr> = vec![
+        "identify".as_ref(),
+        log.as_os_str(),
+        "--robot".as_ref(),
+        robot.as_os_str(),
+        "--out".as_ref(),
+        out.as_os_str(),
+    ];
+    args.extend(extra.iter().map(std::ffi::OsStr::new));
+    let o = omnipbc(&args);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    o
+}
+
 #[test]
 fn a_simulated_log_is_identified_and_its_scenario_loads() {
     let tmp = tempfile::tempdir().expect("tempdir");
@@ -35,15 +56,7 @@ fn a_simulated_log_is_identified_and_its_scenario_loads() {
         ["excitation.csv", "experiment.json", "log.csv"]
     );
     let id = tmp.path().join("id");
-    let o = omnipbc(&[
-        "identify".as_ref(),
-        ex.join("log.csv").as_os_str(),
-        "--robot".as_ref(),
-        robot.as_os_str(),
-        "--out".as_ref(),
-        id.as_os_str(),
-    ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    identify(&ex.join("log.csv"), &robot, &id, &[]);
     for f in [
         "identified.json",
         "identified.toml",
@@ -77,17 +90,12 @@ fn a_simulated_log_is_identified_and_its_scenario_loads() {
     // --refine: the output-error estimates in identified.json and the summary, also within
     // 1e-4 of the truth on this noise-free log.
     let refined = tmp.path().join("refined");
-    let o = omnipbc(&[
-        "identify".as_ref(),
-        ex.join("log.csv").as_os_str(),
-        "--robot".as_ref(),
-        robot.as_os_str(),
-        "--out".as_ref(),
-        refined.as_os_str(),
-        "--no-plots".as_ref(),
-        "--refine".as_ref(),
-    ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = identify(
+        &ex.join("log.csv"),
+        &robot,
+        &refined,
+        &["--no-plots", "--refine"],
+    );
     assert!(String::from_utf8_lossy(&o.stdout).contains("output-error refinement"));
     let doc: serde_json::Value = serde_json::from_str(
         &std::fs::read_to_string(refined.join("identified.json")).expect("json"),
