@@ -7,7 +7,7 @@ use crate::out::load;
 use crate::outdir::{Mode, OutDir};
 use crate::plots::{err, line_panel, png_and_svg, Drawing, Series, COLORS, LIGHT};
 use crate::Failure;
-use omnipbc_sim::identify::excite::{self, Design};
+use omnipbc_sim::identify::excite::{self, Design, Signal};
 use omnipbc_sim::identify::log::Log;
 use omnipbc_sim::identify::{identify as run_identify, Identification, Options};
 use omnipbc_sim::text::{fixed, quoted_path};
@@ -39,6 +39,9 @@ pub fn identify(
     holdout: f64,
     bandwidth: Option<f64>,
     coulomb: bool,
+    no_bias_correction: bool,
+    partial: bool,
+    refine: bool,
     plots: bool,
 ) -> Result<(), Failure> {
     if !(0.0..1.0).contains(&holdout) {
@@ -62,6 +65,10 @@ pub fn identify(
         holdout,
         bandwidth,
         coulomb,
+        bias_correction: !no_bias_correction,
+        partial,
+        lags: None,
+        refine,
     };
     let id = run_identify(&log, &robot, &robot_text, &name, &opts)
         .map_err(|e| Failure::Input(e.to_string()))?;
@@ -178,6 +185,39 @@ fn summary(id: &Identification) -> String {
         .collect::<Vec<_>>()
         .join(", ");
     let _ = writeln!(s, "held-out fit (NRMSE, as MATLAB compare): {fit}");
+    if let Some(r) = &id.refined {
+        let _ = writeln!(
+            s,
+            "output-error refinement ({} simulations, {}): weighted RMS error {} -> {}",
+            r.evaluations,
+            r.termination,
+            fixed(r.rms_before, 6),
+            fixed(r.rms_after, 6)
+        );
+        for e in &r.estimates {
+            let _ = writeln!(
+                s,
+                "{:<16} {:>14} {:>12} {:>30}  (from {})",
+                e.name,
+                fixed(e.value, 6),
+                fixed(e.std_error, 6),
+                format!("[{}, {}]", fixed(e.ci95[0], 6), fixed(e.ci95[1], 6)),
+                fixed(e.start, 6)
+            );
+        }
+        let fit = |f: &[Option<f64>; 3]| {
+            f.iter()
+                .map(|f| f.map_or("-".into(), |f| format!("{} %", fixed(f, 2))))
+                .collect::<Vec<_>>()
+                .join(", ")
+        };
+        let _ = writeln!(
+            s,
+            "held-out fit before and after: {} -> {}",
+            fit(&r.fit_percent_before),
+            fit(&r.fit_percent_after)
+        );
+    }
     s
 }
 
@@ -230,6 +270,7 @@ pub fn excite(
     force: bool,
     amplitude: f64,
     seed: u64,
+    signal: Signal,
     simulate: bool,
 ) -> Result<(), Failure> {
     if !(amplitude > 0.0 && amplitude <= 1.0) {
@@ -243,6 +284,7 @@ pub fn excite(
         &Design {
             amplitude_fraction: amplitude,
             seed,
+            signal,
         },
     );
     let log = if simulate {
@@ -272,8 +314,23 @@ pub fn excite(
         write(&p.join("log.csv"), &String::from_utf8_lossy(&buf))?;
     }
     dir.place(staging)?;
+    let signal_text = match (e.period, e.band) {
+        (Some(p), Some(b)) => format!(
+            "{} of period {} s (x{}), band {} to {} Hz, ",
+            if signal == Signal::Prbs {
+                "PRBS"
+            } else {
+                "multisine"
+            },
+            fixed(p, 2),
+            excite::REPEATS,
+            fixed(b[0], 3),
+            fixed(b[1], 2)
+        ),
+        _ => String::new(),
+    };
     println!(
-        "{}: excitation of {} s at {} s samples, wheel voltages up to {} V ({} % of {} V); validation from t = {} s (identify --holdout {}){} -> {}",
+        "{}: {signal_text}excitation of {} s at {} s samples, wheel voltages up to {} V ({} % of {} V); validation from t = {} s (identify --holdout {}){} -> {}",
         quoted_path(file),
         fixed(e.duration, 2),
         e.sample_time,

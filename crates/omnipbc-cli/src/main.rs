@@ -192,6 +192,18 @@ enum Command {
         /// Also estimate a Coulomb voltage kS per wheel (as SysId's kS).
         #[arg(long)]
         coulomb: bool,
+        /// Report the estimates without subtracting the estimator's own bias (measured on the
+        /// identified model's noise-free simulated log).
+        #[arg(long)]
+        no_bias_correction: bool,
+        /// Accept a log that identifies translation or rotation only; the other keeps the
+        /// robot file's values (without it, such a log is an error).
+        #[arg(long)]
+        partial: bool,
+        /// Refine the estimates by output error (simulate the model over the log's voltages and
+        /// minimise the velocity error by Levenberg-Marquardt); reported in identified.json.
+        #[arg(long)]
+        refine: bool,
         /// Skip the plot.
         #[arg(long)]
         no_plots: bool,
@@ -211,9 +223,14 @@ enum Command {
         /// The largest wheel voltage as a fraction of the voltage limit.
         #[arg(long, default_value_t = 0.5)]
         amplitude: f64,
-        /// Seed of the validation block's random levels.
+        /// Seed of the validation block's random levels (and of the multisine's phases, the
+        /// PRBS's start).
         #[arg(long, default_value_t = 1)]
         seed: u64,
+        /// The estimation part: ramps and steps per direction (SysId), a maximum-length PRBS
+        /// or a random-phase multisine in all directions at once (docs/identify.md).
+        #[arg(long, default_value = "steps", value_parser = ["steps", "prbs", "multisine"])]
+        signal: String,
         /// Simulate the experiment on the scenario's plant and write log.csv.
         #[arg(long)]
         simulate: bool,
@@ -284,6 +301,9 @@ fn main() -> ExitCode {
             holdout,
             filter_bandwidth,
             coulomb,
+            no_bias_correction,
+            partial,
+            refine,
             no_plots,
         } => identify_cmd::identify(
             &log,
@@ -293,6 +313,9 @@ fn main() -> ExitCode {
             holdout,
             filter_bandwidth,
             coulomb,
+            no_bias_correction,
+            partial,
+            refine,
             !no_plots,
         ),
         Command::Excite {
@@ -301,8 +324,21 @@ fn main() -> ExitCode {
             force,
             amplitude,
             seed,
+            signal,
             simulate,
-        } => identify_cmd::excite(&file, &out, force, amplitude, seed, simulate),
+        } => identify_cmd::excite(
+            &file,
+            &out,
+            force,
+            amplitude,
+            seed,
+            match signal.as_str() {
+                "prbs" => omnipbc_sim::identify::excite::Signal::Prbs,
+                "multisine" => omnipbc_sim::identify::excite::Signal::Multisine,
+                _ => omnipbc_sim::identify::excite::Signal::Steps,
+            },
+            simulate,
+        ),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -95,7 +95,12 @@ fn truth(s: &Scenario) -> [f64; 4] {
 
 /// One simulated experiment identified: (estimate, standard error, white standard error) per
 /// parameter, and the held-out fit.
-type Once = ([(f64, f64, f64); 4], [Option<f64>; 3], Scenario, String);
+type Once = (
+    [(f64, f64, f64, [f64; 2]); 4],
+    [Option<f64>; 3],
+    Scenario,
+    String,
+);
 
 fn run_once(text: &str) -> Once {
     let s = load(text);
@@ -108,6 +113,7 @@ fn run_once(text: &str) -> Once {
             e.value.expect("identified"),
             e.std_error.expect("identified"),
             e.std_error_white.expect("identified"),
+            e.ci95.expect("identified"),
         )
     });
     (est, id.fit_percent, s, id.scenario_toml)
@@ -123,7 +129,7 @@ fn paper_and_small_robots_are_identified_within_their_intervals() {
         for seed in 1..=2 {
             let text = robot(COARSE.0, COARSE.1, seed);
             let (est, fit, s, _) = run_once(&text);
-            for ((v, se, _), tr) in est.iter().zip(truth(&s)) {
+            for ((v, se, _, _), tr) in est.iter().zip(truth(&s)) {
                 // |z| < 4: a fixed-seed check of the scale of the intervals (coverage is
                 // measured over 100 seeds in `interval_coverage_over_100_seeds`).
                 assert!(
@@ -144,7 +150,7 @@ fn paper_and_small_robots_are_identified_within_their_intervals() {
 
 /// The identified scenario, run open loop on the validation voltages, follows the true robot:
 /// the largest pose difference over the whole experiment (35 s and 48 s) stays below 1 mm and
-/// 1 mrad (measured: 3.3 um and 11 urad for the paper robot, 0.12 mm and 0.26 mrad for the small one).
+/// 1 mrad (measured: 3.7 um and 12 urad for the paper robot, 0.12 mm and 0.26 mrad for the small one).
 #[test]
 fn the_identified_scenario_reproduces_the_true_trajectory() {
     use omnipbc_sim::identify::excite::Playback;
@@ -182,40 +188,62 @@ fn the_identified_scenario_reproduces_the_true_trajectory() {
     }
 }
 
-/// The coverage of the 95 % intervals over 100 encoder-noise seeds, for both robots, at the
-/// coarse encoder and at the paper's (500 lines, quadrature, 0.1 count jitter); the figures in
-/// docs/identify.md. Slow in a debug build:
+/// `text` with the encoders' start within a count drawn from `seed` (a golden-ratio sequence,
+/// uniform on [0, 1)): an encoder's position against its edges at power-up.
+fn with_encoder_phase(text: &str, seed: u64) -> String {
+    let phase: Vec<String> = (0..3u64)
+        .map(|i| {
+            format!(
+                "{}",
+                ((3 * seed + i) as f64 * 0.618_033_988_749_895).fract()
+            )
+        })
+        .collect();
+    text.replace(
+        "[measurement.encoder]\n",
+        &format!("[measurement.encoder]\nphase = [{}]\n", phase.join(", ")),
+    )
+}
+
+/// The coverage of the 95 % intervals over 100 experiments, for both robots, at the coarse
+/// encoder and at the paper's (500 lines, quadrature, 0.1 count jitter); the figures in
+/// docs/identify.md. Each experiment has its own edge-jitter seed and its own encoder phase
+/// (with 0.1 count of jitter the quantisation error is nearly a fixed function of the path,
+/// so the seeds alone would repeat one realisation of it). Slow in a debug build:
 /// `cargo test --release -p omnipbc-sim --test it identify::interval_coverage -- --ignored --nocapture`.
 #[test]
 #[ignore]
 fn interval_coverage_over_100_seeds() {
     let names = ["M11", "D11", "M33", "D33"];
     let mut failures = Vec::new();
-    for (encoder, must_hold) in [(COARSE, true), ((500, 0.1), false)] {
+    for encoder in [COARSE, (500, 0.1)] {
         for robot in [paper_robot, small_robot] {
             let seeds = 100;
             let mut hits = [0usize; 4];
             let mut hits_white = [0usize; 4];
+            let mut hits_normal = [0usize; 4];
             let mut name = String::new();
             for seed in 1..=seeds {
-                let text = robot(encoder.0, encoder.1, seed);
+                let text = with_encoder_phase(&robot(encoder.0, encoder.1, seed), seed);
                 let (est, _, s, _) = run_once(&text);
                 name = s.name.clone();
-                for (j, ((v, se, sew), tr)) in est.iter().zip(truth(&s)).enumerate() {
-                    hits[j] += usize::from((v - tr).abs() <= 1.96 * se);
+                for (j, ((v, se, sew, ci), tr)) in est.iter().zip(truth(&s)).enumerate() {
+                    hits[j] += usize::from(ci[0] <= tr && tr <= ci[1]);
+                    hits_normal[j] += usize::from((v - tr).abs() <= 1.96 * se);
                     hits_white[j] += usize::from((v - tr).abs() <= 1.96 * sew);
                 }
             }
             for j in 0..4 {
                 let c = hits[j] as f64 / seeds as f64;
                 eprintln!(
-                    "{name} encoder {encoder:?}: {} coverage {:.2} (white intervals {:.2})",
+                    "{name} encoder {encoder:?}: {} coverage {:.2} (normal quantile {:.2}, white intervals {:.2})",
                     names[j],
                     c,
+                    hits_normal[j] as f64 / seeds as f64,
                     hits_white[j] as f64 / seeds as f64
                 );
-                if must_hold && c < 0.9 {
-                    failures.push(format!("{name} {}: {c}", names[j]));
+                if c < 0.9 {
+                    failures.push(format!("{name} {encoder:?} {}: {c}", names[j]));
                 }
             }
         }
@@ -347,5 +375,8 @@ fn a_torque_constant_in_the_wrong_unit_is_flagged() {
 }
 
 mod filter;
+mod fuzz;
 mod log;
+mod refine;
 mod regress;
+mod signals;
