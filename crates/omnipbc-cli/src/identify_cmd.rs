@@ -113,8 +113,8 @@ pub fn identify(
         .map_err(|e| Failure::Run(format!("{e:#}")))?;
     }
     dir.place(staging)?;
-    print!("{}", summary(&id));
-    println!("-> {}", out.display());
+    out!("{}", summary(&id));
+    outln!("-> {}", out.display());
     Ok(())
 }
 
@@ -329,7 +329,7 @@ pub fn excite(
         ),
         _ => String::new(),
     };
-    println!(
+    outln!(
         "{}: {signal_text}excitation of {} s at {} s samples, wheel voltages up to {} V ({} % of {} V); validation from t = {} s (identify --holdout {}){} -> {}",
         quoted_path(file),
         fixed(e.duration, 2),
