@@ -259,10 +259,16 @@ impl Run {
 
     /// What the columns read from row `k`.
     fn row_view(&self, k: usize) -> RowView<'_> {
+        const NO_LYAPUNOV: LyapunovSample = LyapunovSample {
+            v: f64::NAN,
+            rate_identity: f64::NAN,
+            rate_direct: f64::NAN,
+        };
         let r = &self.records[k];
         RowView {
             r,
-            l: &self.lyapunov[k],
+            // A `Run` built by hand may hold fewer eq. (12) samples than rows.
+            l: self.lyapunov.get(k).unwrap_or(&NO_LYAPUNOV),
             e: metrics::tracking_error(r),
             radii: match &self.contact {
                 Some(c) => c.radii.get(k).copied().unwrap_or([f64::NAN; 3]),

@@ -210,7 +210,9 @@ fn with_encoder_phase(text: &str, seed: u64) -> String {
 /// docs/identify.md. Each experiment has its own edge-jitter seed and its own encoder phase
 /// (with 0.1 count of jitter the quantisation error is nearly a fixed function of the path,
 /// so the seeds alone would repeat one realisation of it). Slow in a debug build:
-/// `cargo test --release -p omnipbc-sim --test it identify::interval_coverage -- --ignored --nocapture`.
+/// `cargo test --release -p omnipbc-sim --test it identify::interval_coverage -- --ignored --nocapture`
+/// (`OMNIPBC_COVERAGE_SEEDS=N` for more than 100 experiments per case: a coverage of 0.9 is
+/// known to +-0.03 from 100).
 #[test]
 #[ignore]
 fn interval_coverage_over_100_seeds() {
@@ -218,7 +220,11 @@ fn interval_coverage_over_100_seeds() {
     let mut failures = Vec::new();
     for encoder in [COARSE, (500, 0.1)] {
         for robot in [paper_robot, small_robot] {
-            let seeds = 100;
+            let seeds: u64 = std::env::var("OMNIPBC_COVERAGE_SEEDS")
+                .ok()
+                .and_then(|v| v.parse().ok())
+                .filter(|&n| n >= 100)
+                .unwrap_or(100);
             let mut hits = [0usize; 4];
             let mut hits_white = [0usize; 4];
             let mut hits_normal = [0usize; 4];
