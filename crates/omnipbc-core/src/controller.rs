@@ -135,13 +135,7 @@ impl<T: Real> Controller<T> for EnergyShaping<T> {
         let (s, c) = meas.q.z.sin_cos();
         let e = meas.q - r.q;
         let u_ff_acc = m.voltages_for(s, c, &r.q_ddot.component_mul(&m.mass_diag())); // eq. (11), M q_d''
-        let (d, w) = (m.damping_diag(), m.coriolis_coefficient() * meas.q_dot.z);
-        let c_plus_d_qd = Vector3::new(
-            d.x * r.q_dot.x + w * r.q_dot.y,
-            d.y * r.q_dot.y - w * r.q_dot.x,
-            d.z * r.q_dot.z,
-        ); // (C(theta') + D) q_d'
-        let u_ff_vel = m.voltages_for(s, c, &c_plus_d_qd); // eq. (11), (C + D) q_d'
+        let u_ff_vel = m.voltages_for(s, c, &m.coriolis_damping(meas.q_dot.z, &r.q_dot)); // eq. (11), (C + D) q_d'
         let u_shaping = -m.voltages_for(s, c, &e.component_mul(&self.kp)); // eq. (11), -K_p e
         let u_damping = if self.kd == Vector3::zeros() {
             Vector3::zeros()

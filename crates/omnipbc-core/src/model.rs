@@ -155,11 +155,6 @@ impl<T: Real> Model<T> {
         self.b0
     }
 
-    /// `B_0^-1` (see [`Model::input_inverse`]).
-    pub fn body_input_inverse(&self) -> Matrix3<T> {
-        self.b0_inv
-    }
-
     /// `M` of eq. (5) (equal to `M_0`: its x and y entries are equal, so `R M_0 R^T = M_0`).
     pub fn mass(&self) -> Matrix3<T> {
         Matrix3::from_diagonal(&self.m_diag)
@@ -232,15 +227,16 @@ impl<T: Real> Model<T> {
     /// Eq. (5) with the virtual input `tau = B u` given.
     #[inline]
     pub fn acceleration_from_tau(&self, q_dot: &Vector3<T>, tau: &Vector3<T>) -> Vector3<T> {
-        let w = self.c_coef * q_dot.z;
+        (tau - self.coriolis_damping(q_dot.z, q_dot)).component_div(&self.m_diag)
+    }
+
+    /// `(C(theta_dot) + D) v` of eq. (5), entry by entry: `C = c theta_dot [[0, 1, 0], [-1, 0,
+    /// 0], [0, 0, 0]]` and `D` diagonal (eq. (5) applies it to `q'`, eq. (11) to `q_d'`).
+    #[inline]
+    pub fn coriolis_damping(&self, theta_dot: T, v: &Vector3<T>) -> Vector3<T> {
+        let w = self.c_coef * theta_dot;
         let d = self.d_diag;
-        // (C(theta') + D) q' with C = w [[0, 1, 0], [-1, 0, 0], [0, 0, 0]].
-        let rhs = Vector3::new(
-            tau.x - (d.x * q_dot.x + w * q_dot.y),
-            tau.y - (d.y * q_dot.y - w * q_dot.x),
-            tau.z - d.z * q_dot.z,
-        );
-        rhs.component_div(&self.m_diag)
+        Vector3::new(d.x * v.x + w * v.y, d.y * v.y - w * v.x, d.z * v.z)
     }
 
     /// The closed-loop poles of each axis of `M e'' + (D + K_d) e' + K_p e = 0` (eq. 8 with

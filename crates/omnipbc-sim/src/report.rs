@@ -240,21 +240,13 @@ impl Run {
     /// Every column of [`COLUMNS`] over the run, in that order: `timeseries.csv` as numbers.
     pub fn column_values(&self) -> Vec<Vec<f64>> {
         let mut cols = vec![Vec::with_capacity(self.records.len()); COLUMNS.len()];
-        let Ok(()) = self.for_each_row(|view| {
-            for (col, (_, value)) in cols.iter_mut().zip(COLUMNS) {
-                col.push(value(view));
-            }
-            Ok::<(), std::convert::Infallible>(())
-        });
-        cols
-    }
-
-    /// Calls `f` with the view of every row, in order.
-    fn for_each_row<E>(&self, mut f: impl FnMut(&RowView<'_>) -> Result<(), E>) -> Result<(), E> {
         for k in 0..self.records.len() {
-            f(&self.row_view(k))?;
+            let view = self.row_view(k);
+            for (col, (_, value)) in cols.iter_mut().zip(COLUMNS) {
+                col.push(value(&view));
+            }
         }
-        Ok(())
+        cols
     }
 
     /// What the columns read from row `k`.

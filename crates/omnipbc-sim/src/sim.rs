@@ -420,6 +420,9 @@ impl<P: Plant> Integrate<'_, P> {
         // remainder of the sub-step to that grid point is taken in the new mode.
         let mut i = 1.0;
         let events_before = events.len();
+        // Under a held voltage `next` is a function of (t, x, mode) alone, so a step that ended
+        // without a change has already answered the next step's start check.
+        let mut checked = false;
         while t < t1 {
             // Mode changes without end inside one interval (a Zeno-like chatter) would stall
             // the run: stop it with a fault instead.
@@ -429,16 +432,21 @@ impl<P: Plant> Integrate<'_, P> {
                     events: events.len() - events_before,
                 });
             }
-            // A change at the start of a step (the input jumped: a wheel breaks away).
-            let now = next(u_of, t, &x, *mode);
-            if now != *mode {
-                events.push(Event {
-                    t,
-                    before: *mode,
-                    after: now,
-                });
-                *mode = now;
+            // A change at the start of a step (the input jumped: a wheel breaks away). With a
+            // controller inside the loop `u_of` runs the law (which may keep state), so it is
+            // asked again rather than reused.
+            if !(held && checked) {
+                let now = next(u_of, t, &x, *mode);
+                if now != *mode {
+                    events.push(Event {
+                        t,
+                        before: *mode,
+                        after: now,
+                    });
+                    *mode = now;
+                }
             }
+            checked = false;
             let mode_c = *mode;
             let (t_new, x_new) = match &mut self.stepper {
                 Stepper::Rk4 { .. } => {
@@ -471,6 +479,7 @@ impl<P: Plant> Integrate<'_, P> {
                 t = t_new;
                 x = x_new;
                 i += 1.0;
+                checked = true;
                 continue;
             }
             // A mode change inside (t, t_new]: bisect on the step length for the first
