@@ -104,9 +104,17 @@ def test_the_gil_is_released_while_a_sweep_runs(tmp_path):
     held, the GIL would stop it for the whole call (the sort below shows it does)."""
     f = tmp_path / "s.toml"
     f.write_text(short_text(duration=10.0))
-    spec, header, total = omnipbc._prepare(f, {"controller.kp[0]": (10, 30, 40)}, None, None, 1, None)
-    took, longest = spin_while(lambda: omnipbc._native.sweep_rows(spec, 0, total, 1))
-    assert took > 0.05, took
+    # The sweep is made longer until it lasts long enough for the check to mean something;
+    # its length is not a test of speed.
+    runs = 40
+    while True:
+        spec, header, total = omnipbc._prepare(
+            f, {"controller.kp[0]": (10, 30, runs)}, None, None, 1, None)
+        took, longest = spin_while(lambda: omnipbc._native.sweep_rows(spec, 0, total, 1))
+        if took > 0.2 or runs >= 40 * 4**4:
+            break
+        runs *= 4
+    assert took > 0.2, (runs, took)
     assert longest < 0.5 * took, (longest, took)
     # The check itself: a C call that holds the GIL (sorting a long list) stops the loop.
     data = np.random.default_rng(1).random(2_000_000).tolist()
