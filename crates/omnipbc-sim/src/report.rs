@@ -271,7 +271,7 @@ impl Run {
     }
 
     /// Writes `timeseries.csv`: one row per record, the columns of [`COLUMNS`] in order, each
-    /// number as `{}` prints it ([`crate::text::push_display_f64`]). The rows are formatted
+    /// number as `{}` prints it ([`crate::text::DisplayWriter`]). The rows are formatted
     /// in blocks, one per core (scoped threads: no pool that spins while it waits), and
     /// written in order; no field needs CSV quoting (the header's names are fixed
     /// identifiers, the fields numbers).
@@ -294,18 +294,19 @@ impl Run {
         let blocks = cores.clamp(1, n.div_ceil(MIN_ROWS_PER_BLOCK).max(1));
         let per = n.div_ceil(blocks).max(1);
         let format_rows = |rows: std::ops::Range<usize>| {
-            let mut out = Vec::with_capacity(rows.len() * COLUMNS.len() * 20);
+            let mut out =
+                crate::text::DisplayWriter::new(COLUMNS.len(), rows.len() * COLUMNS.len() * 20);
             for k in rows {
                 let view = self.row_view(k);
                 for (i, (_, value)) in COLUMNS.iter().enumerate() {
                     if i > 0 {
-                        out.push(b',');
+                        out.push_byte(b',');
                     }
-                    crate::text::push_display_f64(&mut out, value(&view));
+                    out.push_f64(i, value(&view));
                 }
-                out.push(b'\n');
+                out.push_byte(b'\n');
             }
-            out
+            out.into_bytes()
         };
         let formatted: Vec<Vec<u8>> = std::thread::scope(|scope| {
             let format_rows = &format_rows;

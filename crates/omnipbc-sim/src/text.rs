@@ -62,10 +62,10 @@ pub fn push_display_f64(out: &mut Vec<u8>, v: f64) {
 }
 
 /// [`push_display_f64`] through zmij; false where `{}` could round differently (an exact tie).
+/// `v` is finite and below 1e15 in magnitude.
 fn push_zmij_plain(out: &mut Vec<u8>, v: f64) -> bool {
-    let start = out.len();
     let mut buf = zmij::Buffer::new();
-    let s = buf.format(v).as_bytes();
+    let s = buf.format_finite(v).as_bytes();
     // zmij writes plain notation from 1e-5 up (to 1e16), so only small numbers need a look
     // for the exponent.
     let exp_at = if v == 0.0 || v.abs() >= 1e-5 {
@@ -73,9 +73,23 @@ fn push_zmij_plain(out: &mut Vec<u8>, v: f64) -> bool {
     } else {
         s.iter().position(|&c| c == b'e')
     };
-    match exp_at {
+    let fraction_bits = fractional_bits(v);
+    let decimals = match exp_at {
         // Plain notation already; `{}` writes no ".0" after an integer.
-        None => out.extend_from_slice(s.strip_suffix(b".0").unwrap_or(s)),
+        None => {
+            let plain = s.strip_suffix(b".0").unwrap_or(s);
+            out.extend_from_slice(plain);
+            // A tie needs `decimals + 1` fractional bits, and `decimals + 1 <= plain.len()`
+            // (a point and a digit before it, or no point and no decimals): more bits than
+            // characters rule a tie out without counting the decimals.
+            if fraction_bits > plain.len() {
+                return true;
+            }
+            plain
+                .iter()
+                .position(|&c| c == b'.')
+                .map_or(0, |p| plain.len() - p - 1)
+        }
         Some(e) => {
             // `d.ddde-x` (or `de-x`; only small magnitudes arrive here): the digits with the
             // first one at 10^-x.
@@ -95,16 +109,103 @@ fn push_zmij_plain(out: &mut Vec<u8>, v: f64) -> bool {
             }
             // 0.000ddd: `magnitude - 1` zeros after the point.
             out.extend_from_slice(b"0.");
-            out.resize(out.len() + magnitude.saturating_sub(1), b'0');
-            out.extend(mantissa.iter().copied().filter(|&c| c != b'.'));
+            let zeros = magnitude.saturating_sub(1);
+            out.resize(out.len() + zeros, b'0');
+            let digits = mantissa.iter().filter(|&&c| c != b'.');
+            let before = out.len();
+            out.extend(digits.copied());
+            zeros + (out.len() - before)
+        }
+    };
+    fraction_bits != decimals + 1
+}
+
+/// Numbers written into one buffer exactly as [`push_display_f64`] writes them, where a
+/// number bit for bit equal to one written before (the previous row's value of the same
+/// column, or a recent value of any column) is copied from where it was written instead of
+/// formatted again. `timeseries.csv` repeats many values: a constant column, a command equal
+/// to the applied voltage below the limit, a measurement equal to the state on an ideal
+/// sensor.
+pub struct DisplayWriter {
+    out: Vec<u8>,
+    /// Per column: the last value written in it.
+    last: Vec<Written>,
+    /// Recent values by a hash of their bits (a later value overwrites its slot).
+    recent: [Written; RECENT],
+}
+
+/// A number's bits and where its text lies in [`DisplayWriter`]'s buffer (none when empty).
+#[derive(Clone, Copy)]
+struct Written {
+    bits: u64,
+    start: usize,
+    end: usize,
+}
+
+const NOTHING: Written = Written {
+    bits: 0,
+    start: 0,
+    end: 0,
+};
+
+/// The slots of [`DisplayWriter::recent`], a power of two.
+const RECENT: usize = 64;
+
+impl DisplayWriter {
+    /// An empty buffer with room for `bytes`, for rows of `columns` numbers.
+    pub fn new(columns: usize, bytes: usize) -> Self {
+        Self {
+            out: Vec::with_capacity(bytes),
+            last: vec![NOTHING; columns],
+            recent: [NOTHING; RECENT],
         }
     }
-    let written = &out[start..];
-    let decimals = written
-        .iter()
-        .position(|&c| c == b'.')
-        .map_or(0, |p| written.len() - p - 1);
-    fractional_bits(v) != decimals + 1
+
+    /// Appends `v` as `format!("{v}")` writes it, as the value of `column` (any index; the
+    /// previous value of the same index is the first one compared).
+    pub fn push_f64(&mut self, column: usize, v: f64) {
+        let bits = v.to_bits();
+        // Fibonacci hashing: the top bits of the product mix all of `bits`.
+        let slot =
+            (bits.wrapping_mul(0x9e37_79b9_7f4a_7c15) >> (64 - RECENT.trailing_zeros())) as usize;
+        if column >= self.last.len() {
+            self.last.resize(column + 1, NOTHING);
+        }
+        let last = self.last[column];
+        let recent = self.recent[slot];
+        let start = self.out.len();
+        if last.holds(bits) {
+            self.out.extend_from_within(last.start..last.end);
+        } else if recent.holds(bits) {
+            self.out.extend_from_within(recent.start..recent.end);
+        } else {
+            push_display_f64(&mut self.out, v);
+        }
+        let written = Written {
+            bits,
+            start,
+            end: self.out.len(),
+        };
+        self.last[column] = written;
+        self.recent[slot] = written;
+    }
+
+    /// Appends one byte (a separator).
+    pub fn push_byte(&mut self, b: u8) {
+        self.out.push(b);
+    }
+
+    /// The bytes written.
+    pub fn into_bytes(self) -> Vec<u8> {
+        self.out
+    }
+}
+
+impl Written {
+    /// Whether this holds the text of the number with `bits`.
+    fn holds(&self, bits: u64) -> bool {
+        self.bits == bits && self.end > self.start
+    }
 }
 
 /// The number of binary digits after the point in `v`'s exact value (0 for an integer).

@@ -97,3 +97,102 @@ proptest::proptest! {
         proptest::prop_assert_eq!(display(v), format!("{v}"));
     }
 }
+
+/// Rows written through `DisplayWriter`, each value in its own column, comma-separated.
+fn written_rows(rows: &[Vec<f64>]) -> String {
+    let mut w = DisplayWriter::new(rows.first().map_or(0, Vec::len), 0);
+    for row in rows {
+        for (i, &v) in row.iter().enumerate() {
+            if i > 0 {
+                w.push_byte(b',');
+            }
+            w.push_f64(i, v);
+        }
+        w.push_byte(b'\n');
+    }
+    String::from_utf8(w.into_bytes()).expect("ASCII")
+}
+
+/// The same rows through `{}`, each number formatted on its own.
+fn std_rows(rows: &[Vec<f64>]) -> String {
+    rows.iter()
+        .map(|r| {
+            let cells: Vec<String> = r.iter().map(|v| format!("{v}")).collect();
+            cells.join(",") + "\n"
+        })
+        .collect()
+}
+
+#[test]
+fn display_writer_copies_repeated_values_as_std_writes_them() {
+    let quiet_nan = f64::NAN;
+    let other_nan = f64::from_bits(f64::NAN.to_bits() | 1);
+    let rows = vec![
+        // Repeats within a row: the same number in two columns, 0.0 beside -0.0, two NaNs.
+        vec![
+            0.1,
+            0.1,
+            0.0,
+            -0.0,
+            quiet_nan,
+            other_nan,
+            1e-7,
+            2.5e20,
+            f64::INFINITY,
+        ],
+        // Every column as in the previous row.
+        vec![
+            0.1,
+            0.1,
+            0.0,
+            -0.0,
+            quiet_nan,
+            other_nan,
+            1e-7,
+            2.5e20,
+            f64::INFINITY,
+        ],
+        // Columns swapped: each value was written before, in another column.
+        vec![
+            -0.0,
+            0.0,
+            0.1,
+            1e-7,
+            other_nan,
+            quiet_nan,
+            f64::INFINITY,
+            0.1,
+            2.5e20,
+        ],
+        // New values beside old ones; a tie that `{}` rounds up, twice.
+        vec![
+            1.0 + 2f64.powi(-17),
+            1.0 + 2f64.powi(-17),
+            -0.0,
+            -1e-300,
+            5e-324,
+            quiet_nan,
+            f64::NEG_INFINITY,
+            185.7,
+            -185.7,
+        ],
+    ];
+    assert_eq!(written_rows(&rows), std_rows(&rows));
+}
+
+proptest::proptest! {
+    #![proptest_config(proptest::prelude::ProptestConfig::with_cases(2_000))]
+    /// Rows drawn from a small pool of values (many repeats in and across columns, and
+    /// more distinct values than the writer remembers, so remembered ones are replaced).
+    #[test]
+    fn display_writer_matches_std_on_rows_with_repeats(
+        pool in proptest::collection::vec(proptest::prelude::any::<u64>(), 1..200),
+        picks in proptest::collection::vec(proptest::collection::vec(0usize..1000, 12), 1..40),
+    ) {
+        let rows: Vec<Vec<f64>> = picks
+            .iter()
+            .map(|r| r.iter().map(|&i| f64::from_bits(pool[i % pool.len()])).collect())
+            .collect();
+        proptest::prop_assert_eq!(written_rows(&rows), std_rows(&rows));
+    }
+}
