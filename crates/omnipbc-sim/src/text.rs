@@ -111,10 +111,14 @@ fn push_zmij_plain(out: &mut Vec<u8>, v: f64) -> bool {
             out.extend_from_slice(b"0.");
             let zeros = magnitude.saturating_sub(1);
             out.resize(out.len() + zeros, b'0');
-            let digits = mantissa.iter().filter(|&&c| c != b'.');
-            let before = out.len();
-            out.extend(digits.copied());
-            zeros + (out.len() - before)
+            // The mantissa's digits: the first, then those after its point.
+            let Some((first, rest)) = mantissa.split_first() else {
+                return false;
+            };
+            let rest = rest.strip_prefix(b".").unwrap_or(rest);
+            out.push(*first);
+            out.extend_from_slice(rest);
+            zeros + 1 + rest.len()
         }
     };
     fraction_bits != decimals + 1
@@ -161,17 +165,16 @@ impl DisplayWriter {
         }
     }
 
-    /// Appends `v` as `format!("{v}")` writes it, as the value of `column` (any index; the
-    /// previous value of the same index is the first one compared).
+    /// Appends `v` as `format!("{v}")` writes it, as the value of `column` (an index below
+    /// the `columns` given to [`DisplayWriter::new`] is compared with the previous value of
+    /// that column first; any index with the recent values).
+    #[inline]
     pub fn push_f64(&mut self, column: usize, v: f64) {
         let bits = v.to_bits();
         // Fibonacci hashing: the top bits of the product mix all of `bits`.
         let slot =
             (bits.wrapping_mul(0x9e37_79b9_7f4a_7c15) >> (64 - RECENT.trailing_zeros())) as usize;
-        if column >= self.last.len() {
-            self.last.resize(column + 1, NOTHING);
-        }
-        let last = self.last[column];
+        let last = self.last.get(column).copied().unwrap_or(NOTHING);
         let recent = self.recent[slot];
         let start = self.out.len();
         if last.holds(bits) {
@@ -186,7 +189,9 @@ impl DisplayWriter {
             start,
             end: self.out.len(),
         };
-        self.last[column] = written;
+        if let Some(l) = self.last.get_mut(column) {
+            *l = written;
+        }
         self.recent[slot] = written;
     }
 
