@@ -12,7 +12,6 @@ use omnipbc_core::params::{ContactRadius, RobotParams};
 use omnipbc_sim::metrics::{tracking_error, ErrorMetrics};
 use omnipbc_sim::report::Run;
 use omnipbc_sim::summary::RunSummary;
-use serde_json::{json, Value};
 use std::fmt::Write as _;
 use std::fs;
 use std::path::Path;
@@ -33,13 +32,140 @@ pub const WHEEL_ANGLES: [f64; 3] = [
     1.5 * std::f64::consts::PI,
 ];
 
-/// `v` rounded to `decimals` places (non-finite values become JSON `null`).
-fn round(v: f64, decimals: i32) -> Value {
-    if !v.is_finite() {
-        return Value::Null;
+/// The page's data as compact JSON written straight into a string, byte for byte what
+/// serde_json's `to_string` writes for the same values: its maps sort their keys, so every
+/// object here lists its keys in byte order; numbers in zmij's shortest form (serde_json's),
+/// non-finite ones as `null`; strings escaped as serde_json escapes them, and `</` inside a
+/// string as `<\/` so that no string ends the script element early.
+pub(crate) struct Json {
+    s: String,
+    /// Whether the next key or value needs a comma before it.
+    comma: bool,
+}
+
+impl Json {
+    /// An empty document with room for `bytes`.
+    pub(crate) fn with_capacity(bytes: usize) -> Self {
+        Self {
+            s: String::with_capacity(bytes),
+            comma: false,
+        }
     }
-    let s = 10f64.powi(decimals);
-    json!((v * s).round() / s)
+
+    fn separate(&mut self) {
+        if self.comma {
+            self.s.push(',');
+        }
+    }
+
+    /// Opens an object or array (`{` or `[`).
+    pub(crate) fn open(&mut self, bracket: char) -> &mut Self {
+        self.separate();
+        self.s.push(bracket);
+        self.comma = false;
+        self
+    }
+
+    /// Closes an object or array (`}` or `]`).
+    pub(crate) fn close(&mut self, bracket: char) -> &mut Self {
+        self.s.push(bracket);
+        self.comma = true;
+        self
+    }
+
+    /// An object's key; its value comes next.
+    pub(crate) fn key(&mut self, k: &str) -> &mut Self {
+        self.separate();
+        self.quoted(k);
+        self.s.push(':');
+        self.comma = false;
+        self
+    }
+
+    /// A string value.
+    pub(crate) fn str(&mut self, v: &str) -> &mut Self {
+        self.separate();
+        self.quoted(v);
+        self.comma = true;
+        self
+    }
+
+    /// A number as it is (`null` if not finite).
+    pub(crate) fn num(&mut self, v: f64) -> &mut Self {
+        self.separate();
+        if v.is_finite() {
+            self.s.push_str(zmij::Buffer::new().format_finite(v));
+        } else {
+            self.s.push_str("null");
+        }
+        self.comma = true;
+        self
+    }
+
+    /// An array of the numbers `v` rounded to `decimals` places (non-finite ones `null`).
+    fn rounded(&mut self, v: impl Iterator<Item = f64>, decimals: i32) -> &mut Self {
+        let scale = 10f64.powi(decimals);
+        self.open('[');
+        for x in v {
+            // A non-finite `x` stays non-finite.
+            self.num((x * scale).round() / scale);
+        }
+        self.close(']')
+    }
+
+    /// An unsigned integer.
+    fn int(&mut self, v: usize) -> &mut Self {
+        self.separate();
+        let _ = write!(self.s, "{v}");
+        self.comma = true;
+        self
+    }
+
+    /// `true` or `false`.
+    fn bool(&mut self, v: bool) -> &mut Self {
+        self.separate();
+        self.s.push_str(if v { "true" } else { "false" });
+        self.comma = true;
+        self
+    }
+
+    /// `null`.
+    fn null(&mut self) -> &mut Self {
+        self.separate();
+        self.s.push_str("null");
+        self.comma = true;
+        self
+    }
+
+    /// `v` quoted and escaped: `"` and `\\` with a backslash, the control characters as
+    /// `\n`-style or `\u00XX` escapes (lower-case hex), `/` after `<` as `\/`.
+    fn quoted(&mut self, v: &str) {
+        self.s.push('"');
+        let mut previous = '\0';
+        for c in v.chars() {
+            match c {
+                '"' => self.s.push_str("\\\""),
+                '\\' => self.s.push_str("\\\\"),
+                '\n' => self.s.push_str("\\n"),
+                '\r' => self.s.push_str("\\r"),
+                '\t' => self.s.push_str("\\t"),
+                '\u{8}' => self.s.push_str("\\b"),
+                '\u{c}' => self.s.push_str("\\f"),
+                '/' if previous == '<' => self.s.push_str("\\/"),
+                c if c < ' ' => {
+                    let _ = write!(self.s, "\\u{:04x}", u32::from(c));
+                }
+                c => self.s.push(c),
+            }
+            previous = c;
+        }
+        self.s.push('"');
+    }
+
+    /// The document.
+    pub(crate) fn finish(self) -> String {
+        self.s
+    }
 }
 
 /// The rows the animation keeps: every k-th, and the last.
@@ -87,14 +213,23 @@ pub fn min_max(v: &[f64], buckets: usize) -> Vec<(usize, f64)> {
 }
 
 /// One plot line: its name, colour and decimated (t, value) points.
-fn line(name: &str, color: &str, t: &[f64], v: &[f64], decimals: i32) -> Value {
+fn line(j: &mut Json, name: &str, color: &str, t: &[f64], v: &[f64], decimals: i32) {
     let pts = min_max(v, PLOT_BUCKETS);
-    json!({
-        "name": name,
-        "color": color,
-        "t": pts.iter().map(|(k, _)| round(t[*k], 4)).collect::<Vec<_>>(),
-        "v": pts.iter().map(|(_, y)| round(*y, decimals)).collect::<Vec<_>>(),
-    })
+    j.open('{').key("color").str(color).key("name").str(name);
+    j.key("t").rounded(pts.iter().map(|(k, _)| t[*k]), 4);
+    j.key("v").rounded(pts.iter().map(|(_, y)| *y), decimals);
+    j.close('}');
+}
+
+/// A plot: its title, unit, whether its lines are steps, and lines written by `lines`.
+fn plot(j: &mut Json, title: &str, unit: &str, step: bool, lines: impl FnOnce(&mut Json)) {
+    j.open('{').key("lines").open('[');
+    lines(j);
+    j.close(']');
+    if step {
+        j.key("step").bool(true);
+    }
+    j.key("title").str(title).key("unit").str(unit).close('}');
 }
 
 const PALETTE: [&str; 6] = [
@@ -102,52 +237,90 @@ const PALETTE: [&str; 6] = [
 ];
 const DESIRED: &str = "#aaaaaa";
 
-fn robot_json(robot: &RobotParams<f64>, voltage_limit: Option<f64>) -> Value {
+fn robot_json(j: &mut Json, robot: &RobotParams<f64>, voltage_limit: Option<f64>) {
     let (inner, outer) = match robot.contact() {
         ContactRadius::Single(l) => (l, l),
         ContactRadius::Dual { inner, outer } => (inner, outer),
     };
-    json!({
-        "wheel_radius": robot.wheel_radius(),
-        "contact_inner": inner,
-        "contact_outer": outer,
-        "wheel_angles": WHEEL_ANGLES,
-        "voltage_limit": voltage_limit,
-    })
+    j.open('{');
+    j.key("contact_inner").num(inner);
+    j.key("contact_outer").num(outer);
+    j.key("voltage_limit");
+    match voltage_limit {
+        Some(v) => j.num(v),
+        None => j.null(),
+    };
+    j.key("wheel_angles").open('[');
+    for a in WHEEL_ANGLES {
+        j.num(a);
+    }
+    j.close(']');
+    j.key("wheel_radius").num(robot.wheel_radius());
+    j.close('}');
 }
 
 /// The animated robot of one run: its frames (rows of timeseries.csv).
-fn track(name: &str, color: &str, run: &Run) -> Value {
+fn track(j: &mut Json, name: &str, color: &str, run: &Run) {
     let rec = &run.records;
     let rows = frame_rows(rec.len());
-    let col = |f: &dyn Fn(usize) -> f64, d: i32| -> Vec<Value> {
-        rows.iter().map(|&k| round(f(k), d)).collect()
+    let col = |j: &mut Json, f: &dyn Fn(usize) -> f64, d: i32| {
+        j.rounded(rows.iter().map(|&k| f(k)), d);
     };
     let odometry = matches!(
         run.scenario.measurement,
         omnipbc_sim::hardware::MeasurementSpec::Odometry { .. }
     );
-    let radii = run.contact.as_ref().map(|c| {
-        (0..3)
-            .map(|i| col(&|k| c.radii[k][i], 5))
-            .collect::<Vec<_>>()
-    });
-    json!({
-        "name": name,
-        "color": color,
-        "row": rows,
-        "t": col(&|k| rec[k].t, 6),
-        "x": col(&|k| rec[k].q.x, 6),
-        "y": col(&|k| rec[k].q.y, 6),
-        "theta": col(&|k| rec[k].q.z, 6),
-        "x_d": col(&|k| rec[k].reference.q.x, 5),
-        "y_d": col(&|k| rec[k].reference.q.y, 5),
-        "x_hat": odometry.then(|| col(&|k| rec[k].measurement.q.x, 5)),
-        "y_hat": odometry.then(|| col(&|k| rec[k].measurement.q.y, 5)),
-        "u": (0..3).map(|i| col(&|k| rec[k].u[i], 3)).collect::<Vec<_>>(),
-        "L": radii,
-        "complete": run.failure.is_none(),
-    })
+    j.open('{').key("L");
+    match &run.contact {
+        Some(c) => {
+            j.open('[');
+            for i in 0..3 {
+                col(j, &|k| c.radii[k][i], 5);
+            }
+            j.close(']');
+        }
+        None => {
+            j.null();
+        }
+    }
+    j.key("color").str(color);
+    j.key("complete").bool(run.failure.is_none());
+    j.key("name").str(name);
+    j.key("row").open('[');
+    for &k in &rows {
+        j.int(k);
+    }
+    j.close(']');
+    j.key("t");
+    col(j, &|k| rec[k].t, 6);
+    j.key("theta");
+    col(j, &|k| rec[k].q.z, 6);
+    j.key("u").open('[');
+    for i in 0..3 {
+        col(j, &|k| rec[k].u[i], 3);
+    }
+    j.close(']');
+    j.key("x");
+    col(j, &|k| rec[k].q.x, 6);
+    j.key("x_d");
+    col(j, &|k| rec[k].reference.q.x, 5);
+    j.key("x_hat");
+    if odometry {
+        col(j, &|k| rec[k].measurement.q.x, 5);
+    } else {
+        j.null();
+    }
+    j.key("y");
+    col(j, &|k| rec[k].q.y, 6);
+    j.key("y_d");
+    col(j, &|k| rec[k].reference.q.y, 5);
+    j.key("y_hat");
+    if odometry {
+        col(j, &|k| rec[k].measurement.q.y, 5);
+    } else {
+        j.null();
+    }
+    j.close('}');
 }
 
 fn esc(s: &str) -> String {
@@ -223,34 +396,59 @@ fn metrics_rows(run: &Run, summary: &RunSummary) -> Vec<Vec<String>> {
 }
 
 /// The time plots of one run.
-fn run_plots(run: &Run) -> Vec<Value> {
+fn run_plots(j: &mut Json, run: &Run) {
     let rec = &run.records;
     let t: Vec<f64> = rec.iter().map(|r| r.t).collect();
     let e: Vec<_> = rec.iter().map(tracking_error).collect();
     let s = |f: &dyn Fn(usize) -> f64| -> Vec<f64> { (0..rec.len()).map(f).collect() };
-    let mut plots = vec![
-        json!({"title": "Tracking error e = q - q_d", "unit": "mm (e_theta: mrad)", "lines": [
-            line("e_x [mm]", PALETTE[0], &t, &s(&|k| 1e3 * e[k].x), 4),
-            line("e_y [mm]", PALETTE[1], &t, &s(&|k| 1e3 * e[k].y), 4),
-            line("e_theta [mrad]", PALETTE[2], &t, &s(&|k| 1e3 * e[k].z), 4),
-        ]}),
-        json!({"title": "Motor voltages (applied)", "unit": "V", "lines": (0..3).map(|i|
-            line(&format!("u{}", i + 1), PALETTE[i], &t, &s(&|k| rec[k].u[i]), 3)).collect::<Vec<_>>()}),
-        json!({"title": "Velocity: desired and actual (Fig. 6)", "unit": "m/s (theta': rad/s)", "lines": [
-            line("x_d'", DESIRED, &t, &s(&|k| rec[k].reference.q_dot.x), 4),
-            line("x'", PALETTE[0], &t, &s(&|k| rec[k].q_dot.x), 4),
-            line("y_d'", DESIRED, &t, &s(&|k| rec[k].reference.q_dot.y), 4),
-            line("y'", PALETTE[1], &t, &s(&|k| rec[k].q_dot.y), 4),
-            line("theta_d'", DESIRED, &t, &s(&|k| rec[k].reference.q_dot.z), 4),
-            line("theta'", PALETTE[2], &t, &s(&|k| rec[k].q_dot.z), 4),
-        ]}),
-    ];
-    if let Some(c) = &run.contact {
-        plots.push(
-            json!({"title": "Contact radius of each wheel", "unit": "mm", "step": true,
-            "lines": (0..3).map(|i| line(&format!("L{}", i + 1), PALETTE[i], &t,
-                &s(&|k| 1e3 * c.radii[k][i]), 2)).collect::<Vec<_>>()}),
+    j.open('[');
+    plot(
+        j,
+        "Tracking error e = q - q_d",
+        "mm (e_theta: mrad)",
+        false,
+        |j| {
+            line(j, "e_x [mm]", PALETTE[0], &t, &s(&|k| 1e3 * e[k].x), 4);
+            line(j, "e_y [mm]", PALETTE[1], &t, &s(&|k| 1e3 * e[k].y), 4);
+            line(
+                j,
+                "e_theta [mrad]",
+                PALETTE[2],
+                &t,
+                &s(&|k| 1e3 * e[k].z),
+                4,
+            );
+        },
+    );
+    plot(j, "Motor voltages (applied)", "V", false, |j| {
+        for i in 0..3 {
+            let name = format!("u{}", i + 1);
+            line(j, &name, PALETTE[i], &t, &s(&|k| rec[k].u[i]), 3);
+        }
+    });
+    let velocity = "Velocity: desired and actual (Fig. 6)";
+    plot(j, velocity, "m/s (theta': rad/s)", false, |j| {
+        line(j, "x_d'", DESIRED, &t, &s(&|k| rec[k].reference.q_dot.x), 4);
+        line(j, "x'", PALETTE[0], &t, &s(&|k| rec[k].q_dot.x), 4);
+        line(j, "y_d'", DESIRED, &t, &s(&|k| rec[k].reference.q_dot.y), 4);
+        line(j, "y'", PALETTE[1], &t, &s(&|k| rec[k].q_dot.y), 4);
+        line(
+            j,
+            "theta_d'",
+            DESIRED,
+            &t,
+            &s(&|k| rec[k].reference.q_dot.z),
+            4,
         );
+        line(j, "theta'", PALETTE[2], &t, &s(&|k| rec[k].q_dot.z), 4);
+    });
+    if let Some(c) = &run.contact {
+        plot(j, "Contact radius of each wheel", "mm", true, |j| {
+            for i in 0..3 {
+                let name = format!("L{}", i + 1);
+                line(j, &name, PALETTE[i], &t, &s(&|k| 1e3 * c.radii[k][i]), 2);
+            }
+        });
     }
     let v: Vec<f64> = run
         .lyapunov
@@ -258,17 +456,76 @@ fn run_plots(run: &Run) -> Vec<Value> {
         .map(|l| if l.v > 0.0 { l.v.log10() } else { f64::NAN })
         .collect();
     if v.iter().any(|x| x.is_finite()) {
-        plots.push(
-            json!({"title": "Lyapunov function of eq. (12), log10 (V / 1 V m)", "unit": "log10 V",
-            "lines": [line("log10 V", PALETTE[0], &t, &v, 3)]}),
-        );
+        let title = "Lyapunov function of eq. (12), log10 (V / 1 V m)";
+        plot(j, title, "log10 V", false, |j| {
+            line(j, "log10 V", PALETTE[0], &t, &v, 3);
+        });
     }
-    plots
+    j.close(']');
 }
 
-fn page(title: &str, body: &str, data: &Value) -> String {
-    // `</` would end the script element early: JSON escapes it as `<\/`.
-    let data = data.to_string().replace("</", "<\\/");
+/// The data of a run's page (its one track and its time plots).
+fn run_data(run: &Run) -> String {
+    let s = &run.scenario;
+    let robot = s.true_robot.unwrap_or(s.robot);
+    let mut j = Json::with_capacity(256 << 10);
+    j.open('{').key("kind").str("run").key("plots");
+    run_plots(&mut j, run);
+    j.key("robot");
+    robot_json(&mut j, &robot, s.voltage_limit);
+    j.key("title").str(&s.name).key("tracks").open('[');
+    track(&mut j, &s.name, PALETTE[0], run);
+    j.close(']').close('}');
+    j.finish()
+}
+
+/// The data of a comparison's page: every run's track, the error and voltage plots.
+fn compare_data(runs: &[&Run]) -> String {
+    let mut j = Json::with_capacity(256 << 10);
+    let Some(first) = runs.first() else {
+        return j.finish();
+    };
+    let s = &first.scenario;
+    let robot = s.true_robot.unwrap_or(s.robot);
+    let per = |j: &mut Json, f: &dyn Fn(&Run, usize) -> f64, d: i32| {
+        for (i, r) in runs.iter().enumerate() {
+            let t: Vec<f64> = r.records.iter().map(|x| x.t).collect();
+            let v: Vec<f64> = (0..r.records.len()).map(|k| f(r, k)).collect();
+            let name = r.scenario.controller.law.name();
+            line(j, name, PALETTE[i % PALETTE.len()], &t, &v, d);
+        }
+    };
+    j.open('{')
+        .key("kind")
+        .str("compare")
+        .key("plots")
+        .open('[');
+    plot(&mut j, "Translation error |e_xy|", "mm", false, |j| {
+        per(
+            j,
+            &|r, k| 1e3 * omnipbc_sim::compare::translation_error(&r.records[k]),
+            4,
+        );
+    });
+    plot(&mut j, "Heading error e_theta", "mrad", false, |j| {
+        per(j, &|r, k| 1e3 * tracking_error(&r.records[k]).z, 4);
+    });
+    plot(&mut j, "Wheel 1 voltage (applied)", "V", false, |j| {
+        per(j, &|r, k| r.records[k].u.x, 3);
+    });
+    j.close(']').key("robot");
+    robot_json(&mut j, &robot, s.voltage_limit);
+    j.key("title").str(&s.name).key("tracks").open('[');
+    for (i, r) in runs.iter().enumerate() {
+        let name = r.scenario.controller.law.name();
+        track(&mut j, name, PALETTE[i % PALETTE.len()], r);
+    }
+    j.close(']').close('}');
+    j.finish()
+}
+
+/// The page around `body`, with `data` (from [`Json`], whose strings hold no `</`).
+fn page(title: &str, body: &str, data: &str) -> String {
     format!(
         "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">\
 <meta name=\"viewport\" content=\"width=device-width, initial-scale=1\">\
@@ -303,14 +560,7 @@ fn figures_html(names: &[&str]) -> String {
 /// Writes `dir/report.html` for one run.
 pub fn write_run(dir: &Path, run: &Run, summary: &RunSummary, plots: bool) -> std::io::Result<()> {
     let s = &run.scenario;
-    let robot = s.true_robot.unwrap_or(s.robot);
-    let data = json!({
-        "kind": "run",
-        "title": s.name,
-        "robot": robot_json(&robot, s.voltage_limit),
-        "tracks": [track(&s.name, PALETTE[0], run)],
-        "plots": run_plots(run),
-    });
+    let data = run_data(run);
     let mut body = format!(
         "<h1>{}</h1><p class=\"sub\">omnipbc run: {} samples, {} s, controller {}{}</p>",
         esc(&s.name),
@@ -349,49 +599,7 @@ pub fn write_compare(
         return Ok(());
     };
     let s = &first.scenario;
-    let robot = s.true_robot.unwrap_or(s.robot);
-    let tracks: Vec<Value> = runs
-        .iter()
-        .enumerate()
-        .map(|(i, r)| {
-            track(
-                r.scenario.controller.law.name(),
-                PALETTE[i % PALETTE.len()],
-                r,
-            )
-        })
-        .collect();
-    let per = |f: &dyn Fn(&Run, usize) -> f64, d: i32| -> Vec<Value> {
-        runs.iter()
-            .enumerate()
-            .map(|(i, r)| {
-                let t: Vec<f64> = r.records.iter().map(|x| x.t).collect();
-                let v: Vec<f64> = (0..r.records.len()).map(|k| f(r, k)).collect();
-                line(
-                    r.scenario.controller.law.name(),
-                    PALETTE[i % PALETTE.len()],
-                    &t,
-                    &v,
-                    d,
-                )
-            })
-            .collect()
-    };
-    let plots_json = vec![
-        json!({"title": "Translation error |e_xy|", "unit": "mm",
-            "lines": per(&|r, k| 1e3 * omnipbc_sim::compare::translation_error(&r.records[k]), 4)}),
-        json!({"title": "Heading error e_theta", "unit": "mrad",
-            "lines": per(&|r, k| 1e3 * tracking_error(&r.records[k]).z, 4)}),
-        json!({"title": "Wheel 1 voltage (applied)", "unit": "V",
-            "lines": per(&|r, k| r.records[k].u.x, 3)}),
-    ];
-    let data = json!({
-        "kind": "compare",
-        "title": s.name,
-        "robot": robot_json(&robot, s.voltage_limit),
-        "tracks": tracks,
-        "plots": plots_json,
-    });
+    let data = compare_data(runs);
     let mut body = format!(
         "<h1>{}: comparison</h1><p class=\"sub\">omnipbc compare: {} controllers on one stage</p>",
         esc(&s.name),
@@ -475,11 +683,210 @@ pub fn write_sweep(
     body.push_str("<h2>Results</h2><div class=\"scroll\">");
     body.push_str(&table(&head, &cells));
     body.push_str("</div>");
-    let data = json!({"kind": "sweep", "title": title});
+    let mut data = Json::with_capacity(64);
+    data.open('{')
+        .key("kind")
+        .str("sweep")
+        .key("title")
+        .str(title)
+        .close('}');
+    let data = data.finish();
     fs::write(
         dir.join("report.html"),
         page(&format!("{title}: sweep"), &body, &data),
     )
+}
+
+/// The page data as the serde_json `Value` tree that [`Json`] replaces: an independent
+/// reference for the tests (serde_json sorts the keys, formats the numbers and escapes the
+/// strings itself).
+#[cfg(test)]
+mod serde_reference {
+    use super::{frame_rows, min_max, DESIRED, PALETTE, PLOT_BUCKETS, WHEEL_ANGLES};
+    use omnipbc_core::params::{ContactRadius, RobotParams};
+    use omnipbc_sim::metrics::tracking_error;
+    use omnipbc_sim::report::Run;
+    use serde_json::{json, Value};
+
+    /// `v` rounded to `decimals` places (non-finite values become JSON `null`).
+    fn round(v: f64, decimals: i32) -> Value {
+        if !v.is_finite() {
+            return Value::Null;
+        }
+        let s = 10f64.powi(decimals);
+        json!((v * s).round() / s)
+    }
+
+    /// One plot line: its name, colour and decimated (t, value) points.
+    fn line(name: &str, color: &str, t: &[f64], v: &[f64], decimals: i32) -> Value {
+        let pts = min_max(v, PLOT_BUCKETS);
+        json!({
+            "name": name,
+            "color": color,
+            "t": pts.iter().map(|(k, _)| round(t[*k], 4)).collect::<Vec<_>>(),
+            "v": pts.iter().map(|(_, y)| round(*y, decimals)).collect::<Vec<_>>(),
+        })
+    }
+
+    fn robot_json(robot: &RobotParams<f64>, voltage_limit: Option<f64>) -> Value {
+        let (inner, outer) = match robot.contact() {
+            ContactRadius::Single(l) => (l, l),
+            ContactRadius::Dual { inner, outer } => (inner, outer),
+        };
+        json!({
+            "wheel_radius": robot.wheel_radius(),
+            "contact_inner": inner,
+            "contact_outer": outer,
+            "wheel_angles": WHEEL_ANGLES,
+            "voltage_limit": voltage_limit,
+        })
+    }
+
+    /// The animated robot of one run: its frames (rows of timeseries.csv).
+    fn track(name: &str, color: &str, run: &Run) -> Value {
+        let rec = &run.records;
+        let rows = frame_rows(rec.len());
+        let col = |f: &dyn Fn(usize) -> f64, d: i32| -> Vec<Value> {
+            rows.iter().map(|&k| round(f(k), d)).collect()
+        };
+        let odometry = matches!(
+            run.scenario.measurement,
+            omnipbc_sim::hardware::MeasurementSpec::Odometry { .. }
+        );
+        let radii = run.contact.as_ref().map(|c| {
+            (0..3)
+                .map(|i| col(&|k| c.radii[k][i], 5))
+                .collect::<Vec<_>>()
+        });
+        json!({
+            "name": name,
+            "color": color,
+            "row": rows,
+            "t": col(&|k| rec[k].t, 6),
+            "x": col(&|k| rec[k].q.x, 6),
+            "y": col(&|k| rec[k].q.y, 6),
+            "theta": col(&|k| rec[k].q.z, 6),
+            "x_d": col(&|k| rec[k].reference.q.x, 5),
+            "y_d": col(&|k| rec[k].reference.q.y, 5),
+            "x_hat": odometry.then(|| col(&|k| rec[k].measurement.q.x, 5)),
+            "y_hat": odometry.then(|| col(&|k| rec[k].measurement.q.y, 5)),
+            "u": (0..3).map(|i| col(&|k| rec[k].u[i], 3)).collect::<Vec<_>>(),
+            "L": radii,
+            "complete": run.failure.is_none(),
+        })
+    }
+
+    /// The time plots of one run.
+    fn run_plots(run: &Run) -> Vec<Value> {
+        let rec = &run.records;
+        let t: Vec<f64> = rec.iter().map(|r| r.t).collect();
+        let e: Vec<_> = rec.iter().map(tracking_error).collect();
+        let s = |f: &dyn Fn(usize) -> f64| -> Vec<f64> { (0..rec.len()).map(f).collect() };
+        let mut plots = vec![
+            json!({"title": "Tracking error e = q - q_d", "unit": "mm (e_theta: mrad)", "lines": [
+                line("e_x [mm]", PALETTE[0], &t, &s(&|k| 1e3 * e[k].x), 4),
+                line("e_y [mm]", PALETTE[1], &t, &s(&|k| 1e3 * e[k].y), 4),
+                line("e_theta [mrad]", PALETTE[2], &t, &s(&|k| 1e3 * e[k].z), 4),
+            ]}),
+            json!({"title": "Motor voltages (applied)", "unit": "V", "lines": (0..3).map(|i|
+            line(&format!("u{}", i + 1), PALETTE[i], &t, &s(&|k| rec[k].u[i]), 3)).collect::<Vec<_>>()}),
+            json!({"title": "Velocity: desired and actual (Fig. 6)", "unit": "m/s (theta': rad/s)", "lines": [
+                line("x_d'", DESIRED, &t, &s(&|k| rec[k].reference.q_dot.x), 4),
+                line("x'", PALETTE[0], &t, &s(&|k| rec[k].q_dot.x), 4),
+                line("y_d'", DESIRED, &t, &s(&|k| rec[k].reference.q_dot.y), 4),
+                line("y'", PALETTE[1], &t, &s(&|k| rec[k].q_dot.y), 4),
+                line("theta_d'", DESIRED, &t, &s(&|k| rec[k].reference.q_dot.z), 4),
+                line("theta'", PALETTE[2], &t, &s(&|k| rec[k].q_dot.z), 4),
+            ]}),
+        ];
+        if let Some(c) = &run.contact {
+            plots.push(
+                json!({"title": "Contact radius of each wheel", "unit": "mm", "step": true,
+            "lines": (0..3).map(|i| line(&format!("L{}", i + 1), PALETTE[i], &t,
+                &s(&|k| 1e3 * c.radii[k][i]), 2)).collect::<Vec<_>>()}),
+            );
+        }
+        let v: Vec<f64> = run
+            .lyapunov
+            .iter()
+            .map(|l| if l.v > 0.0 { l.v.log10() } else { f64::NAN })
+            .collect();
+        if v.iter().any(|x| x.is_finite()) {
+            plots.push(
+            json!({"title": "Lyapunov function of eq. (12), log10 (V / 1 V m)", "unit": "log10 V",
+            "lines": [line("log10 V", PALETTE[0], &t, &v, 3)]}),
+        );
+        }
+        plots
+    }
+
+    /// A run's page data.
+    pub fn run_data(run: &Run) -> String {
+        let s = &run.scenario;
+        let robot = s.true_robot.unwrap_or(s.robot);
+        let data = json!({
+            "kind": "run",
+            "title": s.name,
+            "robot": robot_json(&robot, s.voltage_limit),
+            "tracks": [track(&s.name, PALETTE[0], run)],
+            "plots": run_plots(run),
+        });
+        data.to_string().replace("</", "<\\/")
+    }
+
+    /// A comparison's page data.
+    pub fn compare_data(runs: &[&Run]) -> String {
+        let s = &runs[0].scenario;
+        let robot = s.true_robot.unwrap_or(s.robot);
+        let tracks: Vec<Value> = runs
+            .iter()
+            .enumerate()
+            .map(|(i, r)| {
+                track(
+                    r.scenario.controller.law.name(),
+                    PALETTE[i % PALETTE.len()],
+                    r,
+                )
+            })
+            .collect();
+        let per = |f: &dyn Fn(&Run, usize) -> f64, d: i32| -> Vec<Value> {
+            runs.iter()
+                .enumerate()
+                .map(|(i, r)| {
+                    let t: Vec<f64> = r.records.iter().map(|x| x.t).collect();
+                    let v: Vec<f64> = (0..r.records.len()).map(|k| f(r, k)).collect();
+                    line(
+                        r.scenario.controller.law.name(),
+                        PALETTE[i % PALETTE.len()],
+                        &t,
+                        &v,
+                        d,
+                    )
+                })
+                .collect()
+        };
+        let plots_json = vec![
+            json!({"title": "Translation error |e_xy|", "unit": "mm",
+                "lines": per(&|r, k| 1e3 * omnipbc_sim::compare::translation_error(&r.records[k]), 4)}),
+            json!({"title": "Heading error e_theta", "unit": "mrad",
+                "lines": per(&|r, k| 1e3 * tracking_error(&r.records[k]).z, 4)}),
+            json!({"title": "Wheel 1 voltage (applied)", "unit": "V",
+                "lines": per(&|r, k| r.records[k].u.x, 3)}),
+        ];
+        let data = json!({
+            "kind": "compare",
+            "title": s.name,
+            "robot": robot_json(&robot, s.voltage_limit),
+            "tracks": tracks,
+            "plots": plots_json,
+        });
+        data.to_string().replace("</", "<\\/")
+    }
+
+    /// A string as serde_json writes it.
+    pub fn string(s: &str) -> String {
+        json!(s).to_string().replace("</", "<\\/")
+    }
 }
 
 #[cfg(test)]
@@ -523,9 +930,91 @@ mod tests {
         }
     }
 
+    /// Every scenario of `scenarios/`, run.
+    fn scenario_runs() -> Vec<Run> {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios");
+        let mut files: Vec<_> = fs::read_dir(&dir)
+            .expect("scenarios/")
+            .map(|e| e.expect("entry").path())
+            .filter(|p| p.extension().is_some_and(|x| x == "toml"))
+            .collect();
+        files.sort();
+        assert!(files.len() >= 2, "{files:?}");
+        files
+            .iter()
+            .map(|f| {
+                let (s, _) = omnipbc_sim::scenario::Scenario::load(f).expect("a valid scenario");
+                omnipbc_sim::report::run(&s)
+            })
+            .collect()
+    }
+
+    #[test]
+    fn page_data_is_what_serde_json_writes_for_every_scenario() {
+        let runs = scenario_runs();
+        // Nominal, switched contact (wheels plant) and odometry runs among them.
+        assert!(runs.iter().any(|r| r.contact.is_none()));
+        assert!(runs.iter().any(|r| r.contact.is_some()));
+        for run in &runs {
+            assert_eq!(
+                run_data(run),
+                serde_reference::run_data(run),
+                "{}",
+                run.scenario.name
+            );
+        }
+        // A name that needs escaping, in a run's and a comparison's data.
+        let mut odd = runs[0].clone();
+        odd.scenario.name = "a \"b\" \\ </script>\n\u{1}\u{1f} é".into();
+        assert_eq!(run_data(&odd), serde_reference::run_data(&odd));
+        let all: Vec<&Run> = std::iter::once(&odd).chain(&runs).collect();
+        assert_eq!(compare_data(&all), serde_reference::compare_data(&all));
+    }
+
+    #[test]
+    fn strings_are_escaped_as_serde_json_escapes_them() {
+        let mut every: String = (0u8..0x80).map(char::from).collect();
+        every.push_str("</</ < / <\\/ é ∑ 😀 \u{7f}\u{80}\u{2028}");
+        for s in [every.as_str(), "", "</", "<", "/"] {
+            let mut j = Json::with_capacity(0);
+            j.str(s);
+            assert_eq!(j.finish(), serde_reference::string(s), "{s:?}");
+        }
+    }
+
+    #[test]
+    fn numbers_are_written_as_serde_json_writes_them() {
+        let values = [
+            0.0,
+            -0.0,
+            1.0,
+            -1.5,
+            0.1,
+            1e-7,
+            1e16,
+            1e21,
+            -2.5e-300,
+            5e-324,
+            f64::MAX,
+            f64::NAN,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+        ];
+        let mut j = Json::with_capacity(0);
+        j.open('[');
+        for v in values {
+            j.num(v);
+        }
+        j.close(']');
+        let reference: Vec<serde_json::Value> = values.iter().map(|&v| v.into()).collect();
+        assert_eq!(j.finish(), serde_json::Value::from(reference).to_string());
+    }
+
     #[test]
     fn script_end_tags_in_names_are_escaped() {
-        let html = page("a</script>", "", &json!({"title": "</script><b>"}));
+        let mut data = Json::with_capacity(64);
+        data.open('{').key("title").str("</script><b>").close('}');
+        let html = page("a</script>", "", &data.finish());
         assert_eq!(html.matches("</script>").count(), 2, "{html}");
     }
 }
