@@ -270,6 +270,14 @@ fn track(j: &mut Json, name: &str, color: &str, run: &Run) {
         run.scenario.measurement,
         omnipbc_sim::hardware::MeasurementSpec::Odometry { .. }
     );
+    // The odometry's pose estimate; `null` for a sensor that measures the pose.
+    let estimate = |j: &mut Json, f: &dyn Fn(usize) -> f64| {
+        if odometry {
+            col(j, f, 5);
+        } else {
+            j.null();
+        }
+    };
     j.open('{').key("L");
     match &run.contact {
         Some(c) => {
@@ -300,25 +308,17 @@ fn track(j: &mut Json, name: &str, color: &str, run: &Run) {
         col(j, &|k| rec[k].u[i], 3);
     }
     j.close(']');
-    j.key("x");
-    col(j, &|k| rec[k].q.x, 6);
-    j.key("x_d");
-    col(j, &|k| rec[k].reference.q.x, 5);
-    j.key("x_hat");
-    if odometry {
-        col(j, &|k| rec[k].measurement.q.x, 5);
-    } else {
-        j.null();
-    }
-    j.key("y");
-    col(j, &|k| rec[k].q.y, 6);
-    j.key("y_d");
-    col(j, &|k| rec[k].reference.q.y, 5);
-    j.key("y_hat");
-    if odometry {
-        col(j, &|k| rec[k].measurement.q.y, 5);
-    } else {
-        j.null();
+    // x, then y: the pose, the desired pose and the estimate.
+    for (i, keys) in [["x", "x_d", "x_hat"], ["y", "y_d", "y_hat"]]
+        .iter()
+        .enumerate()
+    {
+        j.key(keys[0]);
+        col(j, &|k| rec[k].q[i], 6);
+        j.key(keys[1]);
+        col(j, &|k| rec[k].reference.q[i], 5);
+        j.key(keys[2]);
+        estimate(j, &|k| rec[k].measurement.q[i]);
     }
     j.close('}');
 }
@@ -395,6 +395,14 @@ fn metrics_rows(run: &Run, summary: &RunSummary) -> Vec<Vec<String>> {
     rows
 }
 
+/// `log10 V` of eq. (12) at every row (NaN where `V` is not positive or not defined).
+fn log10_lyapunov(run: &Run) -> Vec<f64> {
+    run.lyapunov
+        .iter()
+        .map(|l| if l.v > 0.0 { l.v.log10() } else { f64::NAN })
+        .collect()
+}
+
 /// The time plots of one run.
 fn run_plots(j: &mut Json, run: &Run) {
     let rec = &run.records;
@@ -421,9 +429,9 @@ fn run_plots(j: &mut Json, run: &Run) {
         },
     );
     plot(j, "Motor voltages (applied)", "V", false, |j| {
-        for i in 0..3 {
+        for (i, color) in PALETTE.iter().take(3).enumerate() {
             let name = format!("u{}", i + 1);
-            line(j, &name, PALETTE[i], &t, &s(&|k| rec[k].u[i]), 3);
+            line(j, &name, color, &t, &s(&|k| rec[k].u[i]), 3);
         }
     });
     let velocity = "Velocity: desired and actual (Fig. 6)";
@@ -444,17 +452,13 @@ fn run_plots(j: &mut Json, run: &Run) {
     });
     if let Some(c) = &run.contact {
         plot(j, "Contact radius of each wheel", "mm", true, |j| {
-            for i in 0..3 {
+            for (i, color) in PALETTE.iter().take(3).enumerate() {
                 let name = format!("L{}", i + 1);
-                line(j, &name, PALETTE[i], &t, &s(&|k| 1e3 * c.radii[k][i]), 2);
+                line(j, &name, color, &t, &s(&|k| 1e3 * c.radii[k][i]), 2);
             }
         });
     }
-    let v: Vec<f64> = run
-        .lyapunov
-        .iter()
-        .map(|l| if l.v > 0.0 { l.v.log10() } else { f64::NAN })
-        .collect();
+    let v = log10_lyapunov(run);
     if v.iter().any(|x| x.is_finite()) {
         let title = "Lyapunov function of eq. (12), log10 (V / 1 V m)";
         plot(j, title, "log10 V", false, |j| {
@@ -806,11 +810,7 @@ mod serde_reference {
                 &s(&|k| 1e3 * c.radii[k][i]), 2)).collect::<Vec<_>>()}),
             );
         }
-        let v: Vec<f64> = run
-            .lyapunov
-            .iter()
-            .map(|l| if l.v > 0.0 { l.v.log10() } else { f64::NAN })
-            .collect();
+        let v = super::log10_lyapunov(run);
         if v.iter().any(|x| x.is_finite()) {
             plots.push(
             json!({"title": "Lyapunov function of eq. (12), log10 (V / 1 V m)", "unit": "log10 V",

@@ -127,31 +127,22 @@ fn std_rows(rows: &[Vec<f64>]) -> String {
 fn display_writer_copies_repeated_values_as_std_writes_them() {
     let quiet_nan = f64::NAN;
     let other_nan = f64::from_bits(f64::NAN.to_bits() | 1);
+    // Repeats within a row: the same number in two columns, 0.0 beside -0.0, two NaNs.
+    let first = vec![
+        0.1,
+        0.1,
+        0.0,
+        -0.0,
+        quiet_nan,
+        other_nan,
+        1e-7,
+        2.5e20,
+        f64::INFINITY,
+    ];
     let rows = vec![
-        // Repeats within a row: the same number in two columns, 0.0 beside -0.0, two NaNs.
-        vec![
-            0.1,
-            0.1,
-            0.0,
-            -0.0,
-            quiet_nan,
-            other_nan,
-            1e-7,
-            2.5e20,
-            f64::INFINITY,
-        ],
+        first.clone(),
         // Every column as in the previous row.
-        vec![
-            0.1,
-            0.1,
-            0.0,
-            -0.0,
-            quiet_nan,
-            other_nan,
-            1e-7,
-            2.5e20,
-            f64::INFINITY,
-        ],
+        first,
         // Columns swapped: each value was written before, in another column.
         vec![
             -0.0,
