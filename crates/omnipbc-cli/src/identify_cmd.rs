@@ -42,6 +42,7 @@ pub fn identify(
     no_bias_correction: bool,
     partial: bool,
     refine: bool,
+    pose_heading: Option<omnipbc_sim::identify::PoseHeading>,
     plots: bool,
 ) -> Result<(), Failure> {
     if !(0.0..1.0).contains(&holdout) {
@@ -69,6 +70,7 @@ pub fn identify(
         partial,
         lags: None,
         refine,
+        pose_heading,
     };
     let id = run_identify(&log, &robot, &robot_text, &name, &opts)
         .map_err(|e| Failure::Input(e.to_string()))?;

@@ -204,6 +204,12 @@ enum Command {
         /// minimise the velocity error by Levenberg-Marquardt); reported in identified.json.
         #[arg(long)]
         refine: bool,
+        /// The heading that turns a logged pose's increments into the body frame: `previous`
+        /// inverts Euler odometry exactly, `midpoint` suits a pose sampled from the true path
+        /// (motion capture). Default: `previous` when the robot file's [measurement] kind is
+        /// "odometry", else `midpoint`.
+        #[arg(long, value_parser = ["previous", "midpoint"])]
+        pose_heading: Option<String>,
         /// Skip the plot.
         #[arg(long)]
         no_plots: bool,
@@ -304,6 +310,7 @@ fn main() -> ExitCode {
             no_bias_correction,
             partial,
             refine,
+            pose_heading,
             no_plots,
         } => identify_cmd::identify(
             &log,
@@ -316,6 +323,10 @@ fn main() -> ExitCode {
             no_bias_correction,
             partial,
             refine,
+            pose_heading.map(|h| match h.as_str() {
+                "previous" => omnipbc_sim::identify::PoseHeading::Previous,
+                _ => omnipbc_sim::identify::PoseHeading::Midpoint,
+            }),
             !no_plots,
         ),
         Command::Excite {

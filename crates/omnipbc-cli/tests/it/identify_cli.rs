@@ -281,3 +281,45 @@ fn malformed_logs_exit_2_with_a_clear_message() {
         }
     }
 }
+
+/// The heading that turns the logged pose into body increments: `midpoint` by default for a
+/// robot file without odometry, `previous` when asked (and recorded in identified.json); a
+/// value other than the two is refused.
+#[test]
+fn the_pose_heading_is_chosen_and_reported() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let robot = scenarios_dir().join("paper-circle-nominal.toml");
+    let ex = simulated(tmp.path(), &robot);
+    let heading = |out: &str, extra: &[&str]| {
+        let id = tmp.path().join(out);
+        identify(
+            &ex.join("log.csv"),
+            &robot,
+            &id,
+            &[&["--no-plots"], extra].concat(),
+        );
+        let doc: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(id.join("identified.json")).expect("json"),
+        )
+        .expect("valid JSON");
+        doc["pose_heading"].as_str().map(str::to_string)
+    };
+    assert_eq!(heading("a", &[]).as_deref(), Some("midpoint"));
+    assert_eq!(
+        heading("b", &["--pose-heading", "previous"]).as_deref(),
+        Some("previous")
+    );
+    let o = omnipbc(&[
+        "identify".as_ref(),
+        ex.join("log.csv").as_os_str(),
+        "--robot".as_ref(),
+        robot.as_os_str(),
+        "--out".as_ref(),
+        tmp.path().join("c").as_os_str(),
+        "--pose-heading".as_ref(),
+        "euler".as_ref(),
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("euler"));
+    assert!(!tmp.path().join("c").exists());
+}

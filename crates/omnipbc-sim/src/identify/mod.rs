@@ -53,6 +53,33 @@ pub struct Options {
     pub lags: Option<usize>,
     /// Refine the estimates by output error ([`refine`]).
     pub refine: bool,
+    /// How a logged pose is turned into body-frame increments; `None`: from the robot file
+    /// ([`PoseHeading::for_robot`]).
+    pub pose_heading: Option<PoseHeading>,
+}
+
+/// The heading with which a logged pose's increment `q_k - q_k-1` is rotated into the body
+/// frame (eq. 3, `V = R(theta)^T q'`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum PoseHeading {
+    /// `theta_k-1`: the exact inverse of Euler odometry (`q_k = q_k-1 + R(theta_k-1) V T`, as
+    /// `[measurement] kind = "odometry"` computes it and the paper's robot did).
+    Previous,
+    /// `(theta_k-1 + theta_k) / 2`: second order for a pose sampled from a continuous path
+    /// (motion capture, the simulator's true pose).
+    Midpoint,
+}
+
+impl PoseHeading {
+    /// [`PoseHeading::Previous`] for a robot file whose pose comes from Euler odometry
+    /// (`[measurement] kind = "odometry"`), else [`PoseHeading::Midpoint`].
+    pub fn for_robot(robot: &Scenario) -> PoseHeading {
+        match robot.measurement {
+            crate::hardware::MeasurementSpec::Odometry { .. } => PoseHeading::Previous,
+            crate::hardware::MeasurementSpec::Ideal => PoseHeading::Midpoint,
+        }
+    }
 }
 
 impl Default for Options {
@@ -65,6 +92,7 @@ impl Default for Options {
             partial: false,
             lags: None,
             refine: false,
+            pose_heading: None,
         }
     }
 }
@@ -196,6 +224,9 @@ pub struct Identification {
     pub filter_settling: f64,
     /// Newey-West lags.
     pub lags: usize,
+    /// The heading a logged pose was rotated with into the body frame; `None` for a log of
+    /// wheel angles.
+    pub pose_heading: Option<PoseHeading>,
     /// NRMSE fit % on the held-out part (MATLAB `compare`), per `[V_x, V_y, theta']`; `None`
     /// where the held-out part does not move that direction.
     pub fit_percent: [Option<f64>; 3],
@@ -218,16 +249,20 @@ pub struct Identification {
 /// A regression group: name, parameter names and units, and the robot file's (M, D).
 type GroupSpec = (&'static str, [&'static str; 3], [&'static str; 3], [f64; 2]);
 
-/// The body-frame path `s` (its derivative is `[V_x, V_y, theta']`) at each row.
-pub fn body_path(log: &Log, model: &Model<f64>) -> Vec<Vector3<f64>> {
+/// The body-frame path `s` (its derivative is `[V_x, V_y, theta']`) at each row; a pose's
+/// increments are rotated by the heading `heading` says.
+pub fn body_path(log: &Log, model: &Model<f64>, heading: PoseHeading) -> Vec<Vector3<f64>> {
     let mut s = vec![Vector3::zeros()];
     match &log.motion {
         Motion::Pose(p) => {
             for k in 1..p.len() {
                 let d = |i: usize| p[k][i] - p[k - 1][i];
                 let dth = wrap(d(2));
-                let mid = p[k - 1][2] + dth / 2.0;
-                let (sn, cs) = mid.sin_cos();
+                let at = match heading {
+                    PoseHeading::Previous => p[k - 1][2],
+                    PoseHeading::Midpoint => p[k - 1][2] + dth / 2.0,
+                };
+                let (sn, cs) = at.sin_cos();
                 let step = Vector3::new(cs * d(0) + sn * d(1), -sn * d(0) + cs * d(1), dth);
                 s.push(s[k - 1] + step);
             }
@@ -680,7 +715,10 @@ pub fn identify(
         lags,
         coulomb: opts.coulomb,
     };
-    let est = reg.run(&body_path(log, &model));
+    let heading = opts
+        .pose_heading
+        .unwrap_or_else(|| PoseHeading::for_robot(robot));
+    let est = reg.run(&body_path(log, &model, heading));
     let (vbar, eps) = (&est.vbar, est.eps);
     let bias = if opts.bias_correction {
         own_bias(&reg, &est)
@@ -905,6 +943,7 @@ pub fn identify(
         scenario_toml,
         implied_contact_radius,
         refined,
+        pose_heading: matches!(log.motion, Motion::Pose(_)).then_some(heading),
     })
 }
 
