@@ -312,8 +312,10 @@ fn a_file_written_into_dir_during_the_run_is_kept() {
     let mut child = spawn(tmp.path(), &["run", "s.toml", "--out", "out", "--no-plots"]);
     wait_for(&tmp.path().join("out.omnipbc-lock"), &mut child);
     // The lock appears just before the claim's own check of `out` (microseconds); the run
-    // itself takes seconds (3e6 RK4 steps). Write the user's file well inside the run.
-    std::thread::sleep(Duration::from_millis(300));
+    // itself takes seconds (1.5e7 RK4 steps; 3 s in the test build). Write the user's file
+    // well inside the run: 100 ms leaves the check a thousand times its time and most of the
+    // run after it (the assertion below says so if a faster build ever ends the run first).
+    std::thread::sleep(Duration::from_millis(100));
     assert!(
         child.try_wait().expect("poll").is_none(),
         "the run ended before the user's file was written"
