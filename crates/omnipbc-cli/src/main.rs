@@ -27,6 +27,7 @@ mod report_html;
 mod run_plots;
 mod sweep_cmd;
 mod sweep_plots;
+mod sweep_summary;
 mod tune_cmd;
 
 use clap::{Parser, Subcommand};

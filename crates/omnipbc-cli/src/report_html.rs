@@ -648,43 +648,98 @@ pub fn write_compare(
     )
 }
 
-/// The most result rows a sweep's report lists (results.csv holds them all).
-pub const MAX_SWEEP_ROWS: usize = 2000;
+/// A number of the sweep's tables: six decimals, "-" for none (NaN).
+fn sweep_cell(v: f64) -> String {
+    if v.is_nan() {
+        "-".into()
+    } else {
+        format!("{v:.6}")
+    }
+}
 
-/// Writes `dir/report.html` for a finished sweep: its results as a table and the summary
-/// figure (inline SVG, when it was drawn).
+/// Writes `dir/report.html` for a finished sweep: each column's exact statistics over every
+/// run, the listed runs (all of them up to [`crate::sweep_summary::MAX_LISTED`]; beyond,
+/// every k-th, the last and each column's extremes, as the page says), and the summary
+/// figure (inline SVG, when it was drawn) with its note.
 pub fn write_sweep(
     dir: &Path,
     title: &str,
-    header: &[String],
-    rows: &[Vec<f64>],
-    figure: Option<&str>,
+    summary: &crate::sweep_summary::Summary,
+    figure: Option<(&str, String)>,
 ) -> std::io::Result<()> {
+    let s = summary;
     let mut body = format!(
-        "<h1>{}: sweep</h1><p class=\"sub\">omnipbc sweep: {} runs{}</p>",
+        "<h1>{}: sweep</h1><p class=\"sub\">omnipbc sweep: {} runs</p>",
         esc(title),
-        rows.len(),
-        if rows.len() > MAX_SWEEP_ROWS {
-            format!(", the first {MAX_SWEEP_ROWS} listed (results.csv holds all)")
-        } else {
-            String::new()
-        }
+        s.rows,
     );
-    if let Some(name) = figure {
+    if let Some((name, note)) = figure {
         let svg = fs::read_to_string(dir.join(format!("{name}.svg")))?;
         // The SVG file's XML declaration is not valid inside HTML.
         let start = svg.find("<svg").unwrap_or(0);
         body.push_str("<div class=\"figure\">");
         body.push_str(&svg[start..]);
         body.push_str("</div>");
+        let _ = write!(body, "<p class=\"note\">{}</p>", esc(&note));
     }
-    let head: Vec<&str> = header.iter().map(String::as_str).collect();
-    let cells: Vec<Vec<String>> = rows
+    let _ = write!(
+        body,
+        "<h2>Statistics</h2><p>Over all {} runs, exact (each column's finite values; the run of \
+the minimum and of the maximum is the first one holding it).</p><div class=\"scroll\" id=\"stats\">",
+        s.rows
+    );
+    let stats: Vec<Vec<String>> = s
+        .header
         .iter()
-        .take(MAX_SWEEP_ROWS)
-        .map(|r| r.iter().map(|v| format!("{v:.6}")).collect())
+        .zip(&s.columns)
+        .map(|(name, c)| {
+            let at = |e: Option<(f64, usize)>| match e {
+                Some((v, r)) => (sweep_cell(v), r.to_string()),
+                None => ("-".into(), "-".into()),
+            };
+            let ((min, min_run), (max, max_run)) = (at(c.min), at(c.max));
+            vec![
+                name.clone(),
+                c.count.to_string(),
+                min,
+                min_run,
+                sweep_cell(c.mean()),
+                max,
+                max_run,
+            ]
+        })
         .collect();
-    body.push_str("<h2>Results</h2><div class=\"scroll\">");
+    body.push_str(&table(
+        &[
+            "column",
+            "runs with a value",
+            "min",
+            "run of min",
+            "mean",
+            "max",
+            "run of max",
+        ],
+        &stats,
+    ));
+    body.push_str("</div><h2>Results</h2>");
+    if s.listed.len() < s.rows {
+        let _ = write!(
+            body,
+            "<p>{} of the {} runs listed: runs 0, {k}, {}, ... (one in {k}), the last, and the \
+runs holding each column's minimum and maximum (results.csv holds all).</p>",
+            s.listed.len(),
+            s.rows,
+            2 * s.stride,
+            k = s.stride,
+        );
+    }
+    let head: Vec<&str> = s.header.iter().map(String::as_str).collect();
+    let cells: Vec<Vec<String>> = s
+        .listed
+        .iter()
+        .map(|(_, r)| r.iter().map(|v| format!("{v:.6}")).collect())
+        .collect();
+    body.push_str("<div class=\"scroll\" id=\"results\">");
     body.push_str(&table(&head, &cells));
     body.push_str("</div>");
     let mut data = Json::with_capacity(64);

@@ -191,8 +191,13 @@ pub fn sweep(a: SweepCli) -> Result<(), Failure> {
     {
         bar.set_style(style);
     }
-    let already = fs::read_to_string(sweep::journal_path(dir))
-        .map(|t| t.lines().count().saturating_sub(1))
+    // The journal's rows, counted line by line (it is not held).
+    let already = fs::File::open(sweep::journal_path(dir))
+        .map(|f| {
+            std::io::BufRead::split(std::io::BufReader::new(f), b'\n')
+                .count()
+                .saturating_sub(1)
+        })
         .unwrap_or(0);
     if !a.force {
         bar.set_position(already.min(shard_runs) as u64);
@@ -227,19 +232,21 @@ pub fn sweep(a: SweepCli) -> Result<(), Failure> {
     Ok(())
 }
 
-/// The summary of a finished sweep in `dir`: the plots (if `plots`) and report.html.
+/// The summary of a finished sweep in `dir`: the plots (if `plots`) and report.html, from
+/// passes over results.csv that keep only bounded aggregates (`sweep_summary`).
 fn summary(dir: &Path, spec: &SweepSpec, plots: bool) -> Result<(), Failure> {
+    let stats = crate::sweep_summary::read(dir, spec.total_runs())
+        .map_err(|e| Failure::Run(format!("{e}")))?;
     let figure = if plots {
-        Some(sweep_plots::write(dir, spec).map_err(|e| Failure::Run(format!("{e:#}")))?)
+        Some(sweep_plots::write(dir, spec, &stats).map_err(|e| Failure::Run(format!("{e:#}")))?)
     } else {
         None
     };
-    let (header, rows) = sweep::read_results(dir).map_err(|e| Failure::Run(format!("{e}")))?;
     let title = Path::new(&spec.file)
         .file_stem()
         .map(|s| s.to_string_lossy().into_owned())
         .unwrap_or_else(|| spec.file.clone());
-    crate::report_html::write_sweep(dir, &title, &header, &rows, figure).map_err(|e| {
+    crate::report_html::write_sweep(dir, &title, &stats, figure).map_err(|e| {
         Failure::Run(format!(
             "writing {} failed: {e}",
             quoted_path(&dir.join("report.html"))

@@ -1,7 +1,11 @@
 //! Summary plots of a finished sweep: a heat map for a 2-D grid (`heatmap.png/.svg`),
-//! histograms otherwise (`histograms.png/.svg`).
+//! histograms otherwise (`histograms.png/.svg`). Both are filled in one pass over
+//! `results.csv` into bounded arrays: the histograms' fixed bins, and at most
+//! [`MAX_BLOCKS`] x [`MAX_BLOCKS`] blocks of the heat map (a larger grid is drawn in blocks of
+//! several points, each coloured by its largest value, as its caption says).
 
 use crate::plots::{err, register_font, COLORS};
+use crate::sweep_summary::Summary;
 use anyhow::Result;
 use omnipbc_sim::sweep::{self, Sampling, SweepSpec};
 use plotters::coord::Shift;
@@ -15,14 +19,29 @@ const SHOWN: [(&str, &str); 3] = [
     ("max_abs_voltage_v", "max |u| [V]"),
 ];
 
-fn column(header: &[String], rows: &[Vec<f64>], name: &str) -> Vec<f64> {
-    match header.iter().position(|h| h == name) {
-        Some(j) => rows
-            .iter()
-            .map(|r| r.get(j).copied().unwrap_or(f64::NAN))
-            .collect(),
-        None => vec![],
-    }
+/// The most blocks of the heat map along each axis.
+pub const MAX_BLOCKS: usize = 100;
+
+/// Bins of each histogram.
+const BINS: usize = 30;
+
+/// The heat map's data: blocks of `bx` x `by` grid points, each the largest finite value
+/// of its points (NaN if none has one), `values[i * ny + j]` for block `i` along the first
+/// axis and `j` along the second.
+struct Blocks {
+    bx: usize,
+    by: usize,
+    nx: usize,
+    ny: usize,
+    values: Vec<f64>,
+}
+
+/// The histograms' data: for each shown metric, its range and bin counts.
+struct Histogram {
+    lo: f64,
+    hi: f64,
+    runs: usize,
+    counts: Vec<usize>,
 }
 
 /// A perceptually ordered ramp (dark blue to yellow), `t` in [0, 1].
@@ -46,51 +65,69 @@ fn ramp(t: f64) -> RGBColor {
     RGBColor(mix(a.0, b.0), mix(a.1, b.1), mix(a.2, b.2))
 }
 
-fn finite_range(v: &[f64]) -> (f64, f64) {
-    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
-    for x in v.iter().filter(|x| x.is_finite()) {
-        lo = lo.min(*x);
-        hi = hi.max(*x);
+/// The plotted range of values from `lo` to `hi` (none: `None`).
+fn finite_range(extremes: Option<(f64, f64)>) -> (f64, f64) {
+    match extremes {
+        None => (0.0, 1.0),
+        Some((lo, hi)) if hi - lo <= 1e-9 * lo.abs().max(hi.abs()) => {
+            // Equal up to round-off (a metric the swept key does not change): one bar in the
+            // middle of a visible range, not bars of width 1e-18.
+            (
+                lo - 0.5 * lo.abs().max(1e-12),
+                hi + 0.5 * hi.abs().max(1e-12),
+            )
+        }
+        Some(r) => r,
     }
-    if !lo.is_finite() {
-        (0.0, 1.0)
-    } else if hi - lo <= 1e-9 * lo.abs().max(hi.abs()) {
-        // Equal up to round-off (a metric the swept key does not change): one bar in the
-        // middle of a visible range, not bars of width 1e-18.
-        (
-            lo - 0.5 * lo.abs().max(1e-12),
-            hi + 0.5 * hi.abs().max(1e-12),
-        )
+}
+
+/// The finite minimum and maximum of the column `name`.
+fn extremes(summary: &Summary, name: &str) -> Option<(f64, f64)> {
+    let c = summary.column(name)?;
+    Some((c.min?.0, c.max?.0))
+}
+
+fn step(a: &sweep::Axis) -> f64 {
+    if a.points > 1 {
+        (a.hi - a.lo) / (a.points - 1) as f64
     } else {
-        (lo, hi)
+        1.0
+    }
+}
+
+/// Grid point `k` of axis `a`, as the sweep computes it.
+fn grid_value(a: &sweep::Axis, k: usize) -> f64 {
+    if a.points > 1 {
+        a.lo + (a.hi - a.lo) * k as f64 / (a.points - 1) as f64
+    } else {
+        a.lo
     }
 }
 
 fn heatmap<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
     spec: &SweepSpec,
-    header: &[String],
-    rows: &[Vec<f64>],
+    blocks: &Blocks,
+    (z0, z1): (f64, f64),
 ) -> Result<()> {
     root.fill(&WHITE).map_err(err)?;
     let (ax, ay) = (&spec.axes[0], &spec.axes[1]);
-    let xs = column(header, rows, &ax.key);
-    let ys = column(header, rows, &ay.key);
-    let z = column(header, rows, SHOWN[0].0);
-    let step = |a: &sweep::Axis| {
-        if a.points > 1 {
-            (a.hi - a.lo) / (a.points - 1) as f64
-        } else {
-            1.0
-        }
-    };
     let (dx, dy) = (step(ax), step(ay));
-    let (z0, z1) = finite_range(&z);
     let (w, _) = root.dim_in_pixel();
     let (map_area, bar_area) = root.split_horizontally(w - 170);
     colour_bar(&bar_area, z0, z1, SHOWN[0].1)?;
     let mut chart = ChartBuilder::on(&map_area)
-        .caption(format!("{} over the grid", SHOWN[0].1), ("sans-serif", 20))
+        .caption(
+            if blocks.bx * blocks.by > 1 {
+                format!(
+                    "{} over the grid: blocks of {} x {} points, each its largest",
+                    SHOWN[0].1, blocks.bx, blocks.by
+                )
+            } else {
+                format!("{} over the grid", SHOWN[0].1)
+            },
+            ("sans-serif", 20),
+        )
         .margin(16)
         .x_label_area_size(45)
         .y_label_area_size(70)
@@ -115,14 +152,21 @@ fn heatmap<DB: DrawingBackend>(
         .draw()
         .map_err(err)?;
     chart
-        .draw_series(xs.iter().zip(&ys).zip(&z).map(|((x, y), v)| {
+        .draw_series((0..blocks.nx * blocks.ny).map(|b| {
+            let (i, j) = (b / blocks.ny, b % blocks.ny);
+            let v = blocks.values[b];
             let color = if v.is_finite() {
                 ramp((v - z0) / (z1 - z0))
             } else {
                 RGBColor(200, 200, 200)
             };
+            let (x0, x1) = (i * blocks.bx, ((i + 1) * blocks.bx).min(ax.points) - 1);
+            let (y0, y1) = (j * blocks.by, ((j + 1) * blocks.by).min(ay.points) - 1);
             Rectangle::new(
-                [(x - 0.5 * dx, y - 0.5 * dy), (x + 0.5 * dx, y + 0.5 * dy)],
+                [
+                    (grid_value(ax, x0) - 0.5 * dx, grid_value(ay, y0) - 0.5 * dy),
+                    (grid_value(ax, x1) + 0.5 * dx, grid_value(ay, y1) + 0.5 * dy),
+                ],
                 color.filled(),
             )
         }))
@@ -170,27 +214,17 @@ fn colour_bar<DB: DrawingBackend>(
 
 fn histograms<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
-    header: &[String],
-    rows: &[Vec<f64>],
+    hists: &[Histogram],
 ) -> Result<()> {
     root.fill(&WHITE).map_err(err)?;
     let panels = root.split_evenly((SHOWN.len(), 1));
-    for (k, ((name, label), area)) in SHOWN.iter().zip(panels.iter()).enumerate() {
-        let v: Vec<f64> = column(header, rows, name)
-            .into_iter()
-            .filter(|x| x.is_finite())
-            .collect();
-        let (lo, hi) = finite_range(&v);
-        let bins = 30usize;
-        let w = (hi - lo) / bins as f64;
-        let mut counts = vec![0usize; bins];
-        for x in &v {
-            counts[(((x - lo) / w) as usize).min(bins - 1)] += 1;
-        }
+    for (k, (((_, label), area), h)) in SHOWN.iter().zip(panels.iter()).zip(hists).enumerate() {
+        let (lo, hi, counts) = (h.lo, h.hi, &h.counts);
+        let w = (hi - lo) / BINS as f64;
         let top = counts.iter().copied().max().unwrap_or(1).max(1) as u32;
         let fx = crate::plots::tick_label(hi - lo);
         let mut chart = ChartBuilder::on(area)
-            .caption(format!("{label}: {} runs", v.len()), ("sans-serif", 20))
+            .caption(format!("{label}: {} runs", h.runs), ("sans-serif", 20))
             .margin(12)
             .x_label_area_size(40)
             .y_label_area_size(60)
@@ -217,38 +251,138 @@ fn histograms<DB: DrawingBackend>(
     Ok(())
 }
 
-struct Summary<'a> {
-    grid2: bool,
-    spec: &'a SweepSpec,
-    header: &'a [String],
-    rows: &'a [Vec<f64>],
+/// What the figure draws.
+enum Figure<'a> {
+    Heatmap {
+        spec: &'a SweepSpec,
+        blocks: Blocks,
+        range: (f64, f64),
+    },
+    Histograms(Vec<Histogram>),
 }
 
-impl crate::plots::Drawing for Summary<'_> {
+impl crate::plots::Drawing for Figure<'_> {
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<()> {
-        if self.grid2 {
-            heatmap(root, self.spec, self.header, self.rows)
-        } else {
-            histograms(root, self.header, self.rows)
+        match self {
+            Figure::Heatmap {
+                spec,
+                blocks,
+                range,
+            } => heatmap(root, spec, blocks, *range),
+            Figure::Histograms(h) => histograms(root, h),
         }
     }
 }
 
-/// Writes the summary plots of the finished sweep in `dir`; returns the figure's name.
-pub fn write(dir: &Path, spec: &SweepSpec) -> Result<&'static str> {
+/// The heat map's blocks, filled from one pass over `results.csv` (runs in the sweep's
+/// order: the second axis varies fastest).
+fn blocks(dir: &Path, spec: &SweepSpec, z: Option<usize>) -> Result<Blocks> {
+    let (ax, ay) = (&spec.axes[0], &spec.axes[1]);
+    let (bx, by) = (
+        ax.points.div_ceil(MAX_BLOCKS).max(1),
+        ay.points.div_ceil(MAX_BLOCKS).max(1),
+    );
+    let (nx, ny) = (ax.points.div_ceil(bx), ay.points.div_ceil(by));
+    let mut values = vec![f64::NAN; nx * ny];
+    for row in sweep::Results::open(dir)? {
+        let row = row?;
+        let run = row.first().copied().unwrap_or(f64::NAN);
+        let v = z.and_then(|j| row.get(j).copied()).unwrap_or(f64::NAN);
+        if !(run >= 0.0 && run.fract() == 0.0) || !v.is_finite() {
+            continue;
+        }
+        let run = run as usize;
+        let (i, j) = ((run / ay.points) % ax.points, run % ay.points);
+        let b = &mut values[(i / bx) * ny + j / by];
+        if !(*b >= v) {
+            *b = v;
+        }
+    }
+    Ok(Blocks {
+        bx,
+        by,
+        nx,
+        ny,
+        values,
+    })
+}
+
+/// The histograms of the shown metrics, filled from one pass over `results.csv`.
+fn histograms_of(dir: &Path, summary: &Summary) -> Result<Vec<Histogram>> {
+    let mut hists: Vec<(Option<usize>, Histogram)> = SHOWN
+        .iter()
+        .map(|(name, _)| {
+            let (lo, hi) = finite_range(extremes(summary, name));
+            let h = Histogram {
+                lo,
+                hi,
+                runs: 0,
+                counts: vec![0; BINS],
+            };
+            (summary.header.iter().position(|h| h == name), h)
+        })
+        .collect();
+    for row in sweep::Results::open(dir)? {
+        let row = row?;
+        for (j, h) in &mut hists {
+            let Some(x) = j
+                .and_then(|j| row.get(j).copied())
+                .filter(|x| x.is_finite())
+            else {
+                continue;
+            };
+            let w = (h.hi - h.lo) / BINS as f64;
+            h.counts[(((x - h.lo) / w) as usize).min(BINS - 1)] += 1;
+            h.runs += 1;
+        }
+    }
+    Ok(hists.into_iter().map(|(_, h)| h).collect())
+}
+
+/// Writes the summary plots of the finished sweep in `dir`; returns the figure's name and
+/// what it shows, for the page.
+pub fn write(dir: &Path, spec: &SweepSpec, summary: &Summary) -> Result<(&'static str, String)> {
     crate::plots::guarded("the sweep summary", || {
         register_font()?;
-        let (header, rows) = sweep::read_results(dir).map_err(|e| anyhow::anyhow!("{e}"))?;
         let grid2 = matches!(spec.sampling, Sampling::Grid) && spec.axes.len() == 2;
-        let name = if grid2 { "heatmap" } else { "histograms" };
-        let size = if grid2 { (900, 800) } else { (1000, 1000) };
-        let fig = Summary {
-            grid2,
-            spec,
-            header: &header,
-            rows: &rows,
-        };
-        crate::plots::png_and_svg(dir, name, size, &fig)?;
-        Ok(name)
+        if grid2 {
+            let z = summary.header.iter().position(|h| h == SHOWN[0].0);
+            let blocks = blocks(dir, spec, z)?;
+            let note = if blocks.bx * blocks.by > 1 {
+                format!(
+                    "The heat map shows the {} x {} grid in {} x {} blocks of {} x {} points, \
+each coloured by the largest {} of its runs.",
+                    spec.axes[0].points,
+                    spec.axes[1].points,
+                    blocks.nx,
+                    blocks.ny,
+                    blocks.bx,
+                    blocks.by,
+                    SHOWN[0].1
+                )
+            } else {
+                format!(
+                    "The heat map shows every run of the {} x {} grid.",
+                    spec.axes[0].points, spec.axes[1].points
+                )
+            };
+            let fig = Figure::Heatmap {
+                spec,
+                blocks,
+                range: finite_range(extremes(summary, SHOWN[0].0)),
+            };
+            crate::plots::png_and_svg(dir, "heatmap", (900, 800), &fig)?;
+            Ok(("heatmap", note))
+        } else {
+            let fig = Figure::Histograms(histograms_of(dir, summary)?);
+            crate::plots::png_and_svg(dir, "histograms", (1000, 1000), &fig)?;
+            Ok((
+                "histograms",
+                format!(
+                    "The histograms count every run with a value ({BINS} bins from the \
+smallest to the largest)."
+                ),
+            ))
+        }
     })
 }

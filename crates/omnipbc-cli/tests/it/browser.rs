@@ -486,7 +486,7 @@ fn sweep_report_lists_the_runs() {
     b.open(&file_url(&out.join("report.html")));
     assert!(b.errors.is_empty(), "console errors: {:?}", b.errors);
     assert_eq!(
-        b.eval("document.querySelectorAll('table tbody tr').length"),
+        b.eval("document.querySelectorAll('#results tbody tr').length"),
         json!(6)
     );
     assert_eq!(

@@ -199,28 +199,70 @@ pub(super) fn write_results(
     written
 }
 
-/// Reads `results.csv` of a finished sweep: the header and the numeric columns (booleans
-/// as 0/1, empty fields as NaN).
-pub fn read_results(dir: &Path) -> Result<(Vec<String>, Vec<Vec<f64>>), SweepError> {
-    let p = results_path(dir);
-    let text = fs::read_to_string(&p).map_err(|e| io(&p, e))?;
-    let mut lines = text.lines();
-    let header: Vec<String> = lines
-        .next()
-        .unwrap_or_default()
-        .split(',')
-        .map(str::to_string)
-        .collect();
-    let rows = lines
-        .map(|l| {
-            l.split(',')
-                .map(|f| match f {
-                    "true" => 1.0,
-                    "false" => 0.0,
-                    x => x.parse().unwrap_or(f64::NAN),
-                })
-                .collect()
+/// One field of `results.csv` as a number: booleans as 0/1, empty or other fields as NaN.
+fn field_value(f: &str) -> f64 {
+    match f {
+        "true" => 1.0,
+        "false" => 0.0,
+        x => x.parse().unwrap_or(f64::NAN),
+    }
+}
+
+/// `results.csv` of a finished sweep, read row by row: the header, then one item per row
+/// with its numeric fields (booleans as 0/1, empty fields as NaN). It holds one line at a
+/// time, so reading a sweep of any size takes the same memory.
+pub struct Results {
+    path: PathBuf,
+    header: Vec<String>,
+    lines: std::io::Lines<std::io::BufReader<fs::File>>,
+}
+
+impl Results {
+    /// Opens `results.csv` in the sweep directory `dir` and reads its header.
+    pub fn open(dir: &Path) -> Result<Results, SweepError> {
+        use std::io::BufRead;
+        let path = results_path(dir);
+        let f = fs::File::open(&path).map_err(|e| io(&path, e))?;
+        let mut lines = std::io::BufReader::new(f).lines();
+        let header = match lines.next() {
+            Some(l) => l
+                .map_err(|e| io(&path, e))?
+                .split(',')
+                .map(str::to_string)
+                .collect(),
+            None => vec![String::new()],
+        };
+        Ok(Results {
+            path,
+            header,
+            lines,
         })
-        .collect();
+    }
+
+    /// The column names.
+    pub fn header(&self) -> &[String] {
+        &self.header
+    }
+}
+
+impl Iterator for Results {
+    type Item = Result<Vec<f64>, SweepError>;
+
+    fn next(&mut self) -> Option<Self::Item> {
+        let line = self.lines.next()?;
+        Some(
+            line.map(|l| l.split(',').map(field_value).collect())
+                .map_err(|e| io(&self.path, e)),
+        )
+    }
+}
+
+/// Reads `results.csv` of a finished sweep whole: the header and the numeric columns
+/// (booleans as 0/1, empty fields as NaN). Its memory grows with the runs; [`Results`]
+/// reads the rows one at a time.
+pub fn read_results(dir: &Path) -> Result<(Vec<String>, Vec<Vec<f64>>), SweepError> {
+    let results = Results::open(dir)?;
+    let header = results.header().to_vec();
+    let rows = results.collect::<Result<Vec<_>, _>>()?;
     Ok((header, rows))
 }
