@@ -332,7 +332,18 @@ fn esc(s: &str) -> String {
 
 /// A table: header cells and rows of cells (already text), escaped here.
 fn table(head: &[&str], rows: &[Vec<String>]) -> String {
-    let mut h = String::from("<table><thead><tr>");
+    let mut h = String::new();
+    table_into(&mut h, head, rows.iter().map(|r| r.iter()));
+    h
+}
+
+/// [`table`] appended to `h`, its rows taken one at a time from `rows`.
+fn table_into<C: std::fmt::Display>(
+    h: &mut String,
+    head: &[&str],
+    rows: impl Iterator<Item = impl Iterator<Item = C>>,
+) {
+    h.push_str("<table><thead><tr>");
     for c in head {
         let _ = write!(h, "<th>{}</th>", esc(c));
     }
@@ -340,12 +351,11 @@ fn table(head: &[&str], rows: &[Vec<String>]) -> String {
     for r in rows {
         h.push_str("<tr>");
         for c in r {
-            let _ = write!(h, "<td>{}</td>", esc(c));
+            let _ = write!(h, "<td>{}</td>", esc(&c.to_string()));
         }
         h.push_str("</tr>");
     }
     h.push_str("</tbody></table>");
-    h
 }
 
 const METRIC_HEAD: [&str; 9] = [
@@ -734,13 +744,14 @@ runs holding each column's minimum and maximum (results.csv holds all).</p>",
         );
     }
     let head: Vec<&str> = s.header.iter().map(String::as_str).collect();
-    let cells: Vec<Vec<String>> = s
-        .listed
-        .iter()
-        .map(|(_, r)| r.iter().map(|v| format!("{v:.6}")).collect())
-        .collect();
     body.push_str("<div class=\"scroll\" id=\"results\">");
-    body.push_str(&table(&head, &cells));
+    table_into(
+        &mut body,
+        &head,
+        s.listed
+            .iter()
+            .map(|(_, r)| r.iter().map(|v| format!("{v:.6}"))),
+    );
     body.push_str("</div>");
     let mut data = Json::with_capacity(64);
     data.open('{')

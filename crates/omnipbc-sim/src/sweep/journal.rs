@@ -8,16 +8,16 @@ use std::path::{Path, PathBuf};
 
 /// Where a row is: its file (an index into the caller's list of files), its byte offset
 /// and its length (without the newline). A sweep keeps these instead of the rows' text, so
-/// that its memory does not grow with the rows' contents (about 30 bytes per run in the
-/// index instead of the row's several hundred).
+/// that its memory does not grow with the rows' contents (16 bytes per run, 24 with the
+/// run, in the index instead of the row's several hundred).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub(crate) struct RowAt {
-    /// Which file of the caller's list.
-    pub file: usize,
     /// The row's first byte.
     pub offset: u64,
+    /// Which file of the caller's list.
+    pub file: u32,
     /// The row's length in bytes, newline excluded.
-    pub len: usize,
+    pub len: u32,
 }
 
 /// The journal's rows by run index (located in file `file` of the caller's list), after
@@ -80,14 +80,17 @@ pub(crate) fn read_journal(
                     found: format!("\"{text}\""),
                     expected: format!("a row of {columns} fields"),
                 })?;
-            rows.insert(
-                run,
-                RowAt {
-                    file,
-                    offset,
-                    len: text.len(),
-                },
-            );
+            let at = u32::try_from(file)
+                .ok()
+                .zip(u32::try_from(text.len()).ok())
+                .map(|(file, len)| RowAt { offset, file, len })
+                .ok_or_else(|| SweepError::File {
+                    path: path.to_path_buf(),
+                    line: Some(n),
+                    found: format!("a row of {} bytes", text.len()),
+                    expected: format!("rows of at most {} bytes", u32::MAX),
+                })?;
+            rows.insert(run, at);
         }
         offset += got as u64;
     }
@@ -108,7 +111,7 @@ pub(crate) fn read_journal_text(
         .into_iter()
         .map(|(run, r)| {
             let start = r.offset as usize;
-            let text = bytes.get(start..start + r.len).unwrap_or_default();
+            let text = bytes.get(start..start + r.len as usize).unwrap_or_default();
             (run, String::from_utf8_lossy(text).into_owned())
         })
         .collect())
@@ -181,11 +184,11 @@ pub(super) fn write_results(
         writeln!(out, "{header}").map_err(|e| io(&tmp, e))?;
         let mut row = Vec::new();
         for r in rows {
-            let src = &mut sources[r.file];
-            row.resize(r.len, 0);
+            let src = &mut sources[r.file as usize];
+            row.resize(r.len as usize, 0);
             src.seek(SeekFrom::Start(r.offset))
                 .and_then(|_| src.read_exact(&mut row))
-                .map_err(|e| io(&files[r.file], e))?;
+                .map_err(|e| io(&files[r.file as usize], e))?;
             out.write_all(&row)
                 .and_then(|()| out.write_all(b"\n"))
                 .map_err(|e| io(&tmp, e))?;

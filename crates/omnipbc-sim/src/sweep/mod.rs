@@ -250,15 +250,12 @@ pub fn execute(prep: &Prepared, dir: &Path, opt: &Options<'_>) -> Result<Progres
     }
     let header = prep.spec.header().join(",");
     let done = read_journal(&jp, &header, 0)?;
-    let mine: Vec<usize> = (0..prep.spec.total_runs())
-        .filter(|i| shard.contains(*i))
-        .collect();
-    let pending: Vec<usize> = mine
-        .iter()
-        .copied()
-        .filter(|i| !done.contains_key(i))
-        .collect();
-    let journal = Mutex::new(open_journal(&jp, &header, !done.is_empty())?);
+    let mine = || (0..prep.spec.total_runs()).filter(|i| shard.contains(*i));
+    let pending: Vec<usize> = mine().filter(|i| !done.contains_key(i)).collect();
+    let resumed = done.len();
+    // The index is read again once the runs are done; it is not held meanwhile.
+    drop(done);
+    let journal = Mutex::new(open_journal(&jp, &header, resumed > 0)?);
     let written = AtomicUsize::new(0);
     let stop = AtomicBool::new(false);
     let first_error: Mutex<Option<SweepError>> = Mutex::new(None);
@@ -299,7 +296,7 @@ pub fn execute(prep: &Prepared, dir: &Path, opt: &Options<'_>) -> Result<Progres
     }
     let ran = written.load(Ordering::SeqCst);
     let rows = read_journal(&jp, &header, 0)?;
-    let complete = mine.iter().all(|i| rows.contains_key(i));
+    let complete = mine().all(|i| rows.contains_key(&i));
     if complete {
         write_results(
             &results_path(dir),
@@ -309,8 +306,8 @@ pub fn execute(prep: &Prepared, dir: &Path, opt: &Options<'_>) -> Result<Progres
         )?;
     }
     Ok(Progress {
-        shard_runs: mine.len(),
-        resumed: done.len(),
+        shard_runs: mine().count(),
+        resumed,
         ran,
         complete,
     })

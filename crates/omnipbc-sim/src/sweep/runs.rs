@@ -12,7 +12,8 @@ pub struct Prepared {
     /// The sweep spec.
     pub spec: SweepSpec,
     base: toml::Value,
-    points: Vec<Vec<f64>>,
+    /// Every run's key values, run after run (`SweepSpec::flat_points`).
+    points: Vec<f64>,
 }
 
 impl Prepared {
@@ -23,23 +24,24 @@ impl Prepared {
             context: spec.file.clone(),
             message: format!("not a TOML document: {e}"),
         })?;
-        let points = spec.points();
+        let points = spec.flat_points();
         let p = Prepared { spec, base, points };
-        for i in 0..p.points.len() {
+        for i in 0..p.spec.total_runs() {
             p.scenario(i)?;
         }
         Ok(p)
     }
 
-    /// Every run's values (one per axis), in run order.
-    pub fn points(&self) -> &[Vec<f64>] {
-        &self.points
+    /// Run `i`'s values, one per axis.
+    pub fn point(&self, i: usize) -> &[f64] {
+        let d = self.spec.axes.len();
+        &self.points[i * d..(i + 1) * d]
     }
 
     /// The scenario of run `i`.
     pub fn scenario(&self, i: usize) -> Result<Scenario, SweepError> {
         let mut v = self.base.clone();
-        let vals = &self.points[i];
+        let vals = self.point(i);
         let context = || {
             let kv: Vec<String> = self
                 .spec
@@ -81,7 +83,7 @@ impl Prepared {
         let s = self.scenario(i)?;
         let run = report::run(&s);
         let mut f: Vec<String> = vec![i.to_string(), run_seed(self.spec.seed, i).to_string()];
-        f.extend(self.points[i].iter().map(|x| x.to_string()));
+        f.extend(self.point(i).iter().map(|x| x.to_string()));
         // The row reports no sampled-data check (METRIC_COLUMNS), so none is computed.
         f.extend(metric_fields(&run.metrics_without_sampled_data()));
         Ok(f.join(","))

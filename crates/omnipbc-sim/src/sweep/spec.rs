@@ -206,26 +206,37 @@ impl SweepSpec {
 
     /// The key values of every run, `values[run][axis]`.
     pub fn points(&self) -> Vec<Vec<f64>> {
+        self.flat_points()
+            .chunks(self.axes.len().max(1))
+            .map(<[f64]>::to_vec)
+            .collect()
+    }
+
+    /// The key values of every run in one array, run after run: `values[run * axes + axis]`
+    /// (8 bytes a run and axis).
+    pub fn flat_points(&self) -> Vec<f64> {
         let n = self.total_runs();
+        let d = self.axes.len();
         match self.sampling {
-            Sampling::Grid => (0..n)
-                .map(|mut i| {
-                    let mut v = vec![0.0; self.axes.len()];
+            Sampling::Grid => {
+                let mut v = vec![0.0; n * d];
+                for (run, row) in v.chunks_mut(d.max(1)).enumerate() {
+                    let mut i = run;
                     for (j, a) in self.axes.iter().enumerate().rev() {
                         let k = i % a.points;
                         i /= a.points;
-                        v[j] = if a.points > 1 {
+                        row[j] = if a.points > 1 {
                             a.lo + (a.hi - a.lo) * k as f64 / (a.points - 1) as f64
                         } else {
                             a.lo
                         };
                     }
-                    v
-                })
-                .collect(),
+                }
+                v
+            }
             Sampling::LatinHypercube { runs } => {
                 let mut rng = SplitMix64::new(self.seed);
-                let mut v = vec![vec![0.0; self.axes.len()]; runs];
+                let mut v = vec![0.0; runs * d];
                 for (j, a) in self.axes.iter().enumerate() {
                     // One point in each of the `runs` strata, in a random order (Fisher-Yates).
                     let mut perm: Vec<usize> = (0..runs).collect();
@@ -233,9 +244,9 @@ impl SweepSpec {
                         let k = (rng.next_u64() % (i as u64 + 1)) as usize;
                         perm.swap(i, k);
                     }
-                    for (i, row) in v.iter_mut().enumerate() {
-                        let u = (perm[i] as f64 + rng.next_f64()) / runs as f64;
-                        row[j] = a.lo + (a.hi - a.lo) * u;
+                    for (i, p) in perm.iter().enumerate() {
+                        let u = (*p as f64 + rng.next_f64()) / runs as f64;
+                        v[i * d + j] = a.lo + (a.hi - a.lo) * u;
                     }
                 }
                 v

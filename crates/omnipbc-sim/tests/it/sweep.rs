@@ -133,7 +133,7 @@ fn swept_values_reach_the_run() {
     let prep = Prepared::new(lhs(4)).expect("valid");
     for i in 0..4 {
         let s = prep.scenario(i).expect("valid");
-        let p = prep.points()[i].clone();
+        let p = prep.point(i).to_vec();
         assert_eq!(s.true_robot.expect("plant.true").mass(), p[0]);
         assert_eq!(s.robot.mass(), 33.0);
         assert_eq!(s.controller.law.spec().kp()[0], p[1]);
