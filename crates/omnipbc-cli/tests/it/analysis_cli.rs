@@ -259,3 +259,76 @@ fn model_reports_the_motion_limits_and_the_profile_arrival_time() {
         serde_json::from_str(&ok(omnipbc().args(["model", PAPER, "--json"]))).expect("json");
     assert!(j.get("motion_limits").is_none() && j.get("reference_arrival_time_s").is_none());
 }
+
+/// A sweep's report prints each column's minimum, mean and maximum and the runs holding
+/// them as results.csv has them (computed here from the file with the csv crate), lists
+/// every run of a small sweep, and says that a heat map of a grid wider than its 100 blocks
+/// shows blocks of several points.
+#[test]
+fn sweep_report_statistics_are_those_of_results_csv_and_its_heat_map_says_its_blocks() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let text = std::fs::read_to_string(PAPER)
+        .expect("paper")
+        .replace("duration = 30.0", "duration = 0.5")
+        .replace("[[0.0, 10.0], [10.0, 30.0]]", "[[0.0, 0.2]]");
+    let file = dir.path().join("short.toml");
+    std::fs::write(&file, text).expect("write");
+    let out = dir.path().join("grid");
+    ok(omnipbc()
+        .arg("sweep")
+        .arg(&file)
+        .args([
+            "--set",
+            "controller.kp[0]=5..40:201",
+            "--set",
+            "controller.kp[1]=10..30:2",
+            "--out",
+        ])
+        .arg(&out));
+    let page = std::fs::read_to_string(out.join("report.html")).expect("report");
+    assert!(
+        page.contains(
+            "The heat map shows the 201 x 2 grid in 67 x 2 blocks of 3 x 1 points, each \
+coloured by the largest max translation error [m] of its runs."
+        ),
+        "no block note"
+    );
+    let svg = std::fs::read_to_string(out.join("heatmap.svg")).expect("svg");
+    assert!(svg.contains("blocks of 3 x 1 points, each its largest"));
+
+    let mut csv = csv::Reader::from_path(out.join("results.csv")).expect("csv");
+    let header: Vec<String> = csv
+        .headers()
+        .expect("header")
+        .iter()
+        .map(String::from)
+        .collect();
+    let rows: Vec<csv::StringRecord> = csv.records().map(|r| r.expect("row")).collect();
+    assert_eq!(rows.len(), 402);
+    for name in [
+        "max_translation_error_m",
+        "max_abs_voltage_v",
+        "controller.kp[0]",
+    ] {
+        let j = header.iter().position(|h| h == name).expect("column");
+        let v: Vec<f64> = rows.iter().map(|r| r[j].parse().expect("number")).collect();
+        let (mut imin, mut imax) = (0, 0);
+        for (i, x) in v.iter().enumerate() {
+            if *x < v[imin] {
+                imin = i;
+            }
+            if *x > v[imax] {
+                imax = i;
+            }
+        }
+        let mean = v.iter().sum::<f64>() / v.len() as f64;
+        let row = format!(
+            "<tr><td>{name}</td><td>402</td><td>{:.6}</td><td>{imin}</td><td>{mean:.6}</td>\
+<td>{:.6}</td><td>{imax}</td></tr>",
+            v[imin], v[imax]
+        );
+        assert!(page.contains(&row), "{name}: no row {row}");
+    }
+    let results = &page[page.find("id=\"results\"").expect("results table")..];
+    assert_eq!(results.matches("<tr>").count(), 1 + 402);
+}
