@@ -288,13 +288,14 @@ fn blocks(dir: &Path, spec: &SweepSpec, z: Option<usize>) -> Result<Blocks> {
         let row = row?;
         let run = row.first().copied().unwrap_or(f64::NAN);
         let v = z.and_then(|j| row.get(j).copied()).unwrap_or(f64::NAN);
-        if !(run >= 0.0 && run.fract() == 0.0) || !v.is_finite() {
+        if !(run >= 0.0 && run.fract() == 0.0 && v.is_finite()) {
             continue;
         }
         let run = run as usize;
         let (i, j) = ((run / ay.points) % ax.points, run % ay.points);
         let b = &mut values[(i / bx) * ny + j / by];
-        if !(*b >= v) {
+        // A block with no value yet holds NaN.
+        if b.is_nan() || v > *b {
             *b = v;
         }
     }

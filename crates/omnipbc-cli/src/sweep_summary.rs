@@ -62,7 +62,8 @@ pub fn read(dir: &Path, total: usize) -> Result<Summary, SweepError> {
     };
     let mut columns = vec![empty; header.len()];
     // Per column, the row holding its current minimum and maximum.
-    let mut extremes: Vec<[Option<(usize, Vec<f64>)>; 2]> = vec![[None, None]; header.len()];
+    type Row = Option<(usize, Vec<f64>)>;
+    let mut extremes: Vec<[Row; 2]> = vec![[None, None]; header.len()];
     let mut listed = Vec::new();
     let mut last = None;
     let mut rows = 0;
