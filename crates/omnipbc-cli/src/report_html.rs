@@ -695,13 +695,14 @@ pub fn write_sweep(
     let _ = write!(
         body,
         "<h2>Statistics</h2><p>Over all {} runs, exact (each column's finite values; the run of \
-the minimum and of the maximum is the first one holding it).</p><div class=\"scroll\" id=\"stats\">",
+the minimum and of the maximum is the first one holding it; seeds are not summarised).</p><div class=\"scroll\" id=\"stats\">",
         s.rows
     );
     let stats: Vec<Vec<String>> = s
         .header
         .iter()
         .zip(&s.columns)
+        .filter_map(|(name, c)| Some((name, c.as_ref()?)))
         .map(|(name, c)| {
             let at = |e: Option<(f64, usize)>| match e {
                 Some((v, r)) => (sweep_cell(v), r.to_string()),
@@ -748,9 +749,16 @@ runs holding each column's minimum and maximum (results.csv holds all).</p>",
     table_into(
         &mut body,
         &head,
-        s.listed
-            .iter()
-            .map(|(_, r)| r.iter().map(|v| format!("{v:.6}"))),
+        s.listed.iter().map(|l| {
+            // The seed as written (an f64 would round it), the numbers with six decimals.
+            l.values.iter().enumerate().map(|(j, v)| {
+                if s.header.get(j).map(String::as_str) == Some(crate::sweep_summary::SEED) {
+                    l.seed.clone()
+                } else {
+                    format!("{v:.6}")
+                }
+            })
+        }),
     );
     body.push_str("</div>");
     let mut data = Json::with_capacity(64);

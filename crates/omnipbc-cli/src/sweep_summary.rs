@@ -2,7 +2,8 @@
 //! what is bounded: each column's exact minimum, maximum and mean over its finite values, and
 //! the rows the page lists (at most [`MAX_LISTED`] taken every k-th, plus the last row and
 //! the rows holding each column's minimum and maximum). Its memory does not grow with the
-//! number of runs.
+//! number of runs. The `seed` column (64-bit integers, which a number would round) has no
+//! statistics, and the listed rows keep its text.
 
 use omnipbc_sim::sweep::{Results, SweepError};
 use std::path::Path;
@@ -35,67 +36,93 @@ impl ColumnStats {
     }
 }
 
+/// The column that identifies a run's random stream: its values are 64-bit integers, which
+/// an f64 would round, so it gets no statistics and is listed as written.
+pub const SEED: &str = "seed";
+
+/// A listed row: its position in results.csv, its numbers, and its `seed` field as written.
+pub struct Listed {
+    /// The row (0 for the first after the header).
+    pub row: usize,
+    /// Its numeric fields.
+    pub values: Vec<f64>,
+    /// Its `seed` field, as written.
+    pub seed: String,
+}
+
 /// The summary of a finished sweep's `results.csv`.
 pub struct Summary {
     /// The column names.
     pub header: Vec<String>,
     /// The rows of results.csv.
     pub rows: usize,
-    /// Each column's statistics.
-    pub columns: Vec<ColumnStats>,
+    /// Each column's statistics (`None` for [`SEED`]).
+    pub columns: Vec<Option<ColumnStats>>,
     /// The stride of the listed rows (1: every row is listed).
     pub stride: usize,
-    /// The listed rows, (row, values) in row order.
-    pub listed: Vec<(usize, Vec<f64>)>,
+    /// The listed rows, in row order.
+    pub listed: Vec<Listed>,
 }
 
 /// Reads `results.csv` in `dir`, a sweep of `total` runs (which sets the stride).
 pub fn read(dir: &Path, total: usize) -> Result<Summary, SweepError> {
-    let results = Results::open(dir)?;
+    let mut results = Results::open(dir)?;
     let header = results.header().to_vec();
+    let seed = header.iter().position(|h| h == SEED);
     let stride = total.div_ceil(MAX_LISTED).max(1);
-    let empty = ColumnStats {
-        count: 0,
-        min: None,
-        max: None,
-        sum: 0.0,
-    };
-    let mut columns = vec![empty; header.len()];
+    let mut columns: Vec<Option<ColumnStats>> = (0..header.len())
+        .map(|j| {
+            (Some(j) != seed).then_some(ColumnStats {
+                count: 0,
+                min: None,
+                max: None,
+                sum: 0.0,
+            })
+        })
+        .collect();
     // Per column, the row holding its current minimum and maximum.
-    type Row = Option<(usize, Vec<f64>)>;
-    let mut extremes: Vec<[Row; 2]> = vec![[None, None]; header.len()];
+    let mut extremes: Vec<[Option<Listed>; 2]> = (0..header.len()).map(|_| [None, None]).collect();
     let mut listed = Vec::new();
     let mut last = None;
     let mut rows = 0;
-    for row in results {
-        let row = row?;
-        let r = rows;
+    while let Some(line) = results.next_line() {
+        let line = line?;
+        let values = Results::values(&line);
+        let row = rows;
         rows += 1;
-        for (j, (c, x)) in columns.iter_mut().zip(&row).enumerate() {
-            if !x.is_finite() {
+        let make = || Listed {
+            row,
+            values: values.clone(),
+            seed: seed
+                .and_then(|j| line.split(',').nth(j))
+                .unwrap_or_default()
+                .to_string(),
+        };
+        for (j, (c, x)) in columns.iter_mut().zip(&values).enumerate() {
+            let Some(c) = c.as_mut().filter(|_| x.is_finite()) else {
                 continue;
-            }
+            };
             c.count += 1;
             c.sum += x;
             if c.min.is_none_or(|(m, _)| *x < m) {
-                c.min = Some((*x, r));
-                extremes[j][0] = Some((r, row.clone()));
+                c.min = Some((*x, row));
+                extremes[j][0] = Some(make());
             }
             if c.max.is_none_or(|(m, _)| *x > m) {
-                c.max = Some((*x, r));
-                extremes[j][1] = Some((r, row.clone()));
+                c.max = Some((*x, row));
+                extremes[j][1] = Some(make());
             }
         }
-        if r % stride == 0 {
-            listed.push((r, row));
+        if row % stride == 0 {
+            listed.push(make());
         } else {
-            last = Some((r, row));
+            last = Some(make());
         }
     }
     listed.extend(last);
     listed.extend(extremes.into_iter().flatten().flatten());
-    listed.sort_by_key(|(r, _)| *r);
-    listed.dedup_by_key(|(r, _)| *r);
+    listed.sort_by_key(|l| l.row);
+    listed.dedup_by_key(|l| l.row);
     Ok(Summary {
         header,
         rows,
@@ -109,7 +136,7 @@ impl Summary {
     /// The statistics of the column `name`, if there is one.
     pub fn column(&self, name: &str) -> Option<&ColumnStats> {
         let j = self.header.iter().position(|h| h == name)?;
-        self.columns.get(j)
+        self.columns.get(j)?.as_ref()
     }
 }
 
@@ -123,7 +150,7 @@ mod tests {
     /// `2 n / 3`, `c` empty except every 10th row where it is i, `ok` true except row 7.
     fn results(n: usize) -> (tempfile::TempDir, String) {
         let dir = tempfile::tempdir().unwrap();
-        let mut text = String::from("run,a,b,c,ok\n");
+        let mut text = String::from("run,seed,a,b,c,ok\n");
         for i in 0..n {
             let b = if i == n / 3 {
                 -5.0
@@ -138,7 +165,8 @@ mod tests {
                 String::new()
             };
             let ok = i != 7;
-            let _ = writeln!(text, "{i},{},{b},{c},{ok}", (i * 37) % n);
+            let seed = u64::MAX - i as u64;
+            let _ = writeln!(text, "{i},{seed},{},{b},{c},{ok}", (i * 37) % n);
         }
         std::fs::write(dir.path().join("results.csv"), &text).unwrap();
         (dir, text)
@@ -150,7 +178,9 @@ mod tests {
         let (dir, text) = results(n);
         let s = read(dir.path(), n).unwrap();
         assert_eq!(s.rows, n);
-        assert_eq!(s.header, ["run", "a", "b", "c", "ok"]);
+        assert_eq!(s.header, ["run", "seed", "a", "b", "c", "ok"]);
+        // Seeds (which an f64 rounds) get no statistics.
+        assert!(s.column("seed").is_none());
         let a = s.column("a").unwrap();
         assert_eq!(a.count, n);
         assert_eq!(a.min, Some((0.0, 0)));
@@ -175,7 +205,7 @@ mod tests {
         let mut sum = 0.0;
         let mut count = 0;
         for rec in r.records() {
-            if let Ok(x) = rec.unwrap()[3].parse::<f64>() {
+            if let Ok(x) = rec.unwrap()[4].parse::<f64>() {
                 sum += x;
                 count += 1;
             }
@@ -190,15 +220,19 @@ mod tests {
         let s = read(dir.path(), n).unwrap();
         let stride = n.div_ceil(MAX_LISTED);
         assert_eq!(s.stride, stride);
-        let rows: Vec<usize> = s.listed.iter().map(|(r, _)| *r).collect();
+        let rows: Vec<usize> = s.listed.iter().map(|l| l.row).collect();
         let imax = (0..n).find(|i| (i * 37) % n == n - 1).unwrap();
         for must in [0, n - 1, n / 3, 2 * n / 3, 7, imax] {
             assert!(rows.contains(&must), "row {must} not listed");
         }
         assert!(rows.windows(2).all(|w| w[0] < w[1]), "not in row order");
         assert!(rows.len() <= MAX_LISTED + 2 * 5 + 1, "{} rows", rows.len());
-        // Every listed row is the file's row (its `run` column is its index).
-        assert!(s.listed.iter().all(|(r, v)| v[0] == *r as f64));
+        // Every listed row is the file's row (its `run` column is its index), with its seed
+        // as written.
+        for l in &s.listed {
+            assert_eq!(l.values[0], l.row as f64);
+            assert_eq!(l.seed, (u64::MAX - l.row as u64).to_string());
+        }
         // A small sweep lists every row.
         let (dir, _) = results(101);
         let s = read(dir.path(), 101).unwrap();

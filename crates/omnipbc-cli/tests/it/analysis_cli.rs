@@ -331,4 +331,14 @@ coloured by the largest max translation error [m] of its runs."
     }
     let results = &page[page.find("id=\"results\"").expect("results table")..];
     assert_eq!(results.matches("<tr>").count(), 1 + 402);
+    // Seeds (64-bit integers) are listed as results.csv writes them, and not summarised.
+    let seed = header.iter().position(|h| h == "seed").expect("seed");
+    for r in [&rows[0], &rows[401]] {
+        assert!(
+            results.contains(&format!("<td>{}</td>", &r[seed])),
+            "{}",
+            &r[seed]
+        );
+    }
+    assert!(!page.contains("<tr><td>seed</td>"));
 }

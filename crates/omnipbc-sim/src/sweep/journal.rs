@@ -246,17 +246,25 @@ impl Results {
     pub fn header(&self) -> &[String] {
         &self.header
     }
+
+    /// The next row as text (fields separated by commas), for the fields a number would
+    /// round (`seed`, a 64-bit integer); [`Results::values`] gives its numbers.
+    pub fn next_line(&mut self) -> Option<Result<String, SweepError>> {
+        let line = self.lines.next()?;
+        Some(line.map_err(|e| io(&self.path, e)))
+    }
+
+    /// The numeric fields of a row's text: booleans as 0/1, empty or other fields as NaN.
+    pub fn values(line: &str) -> Vec<f64> {
+        line.split(',').map(field_value).collect()
+    }
 }
 
 impl Iterator for Results {
     type Item = Result<Vec<f64>, SweepError>;
 
     fn next(&mut self) -> Option<Self::Item> {
-        let line = self.lines.next()?;
-        Some(
-            line.map(|l| l.split(',').map(field_value).collect())
-                .map_err(|e| io(&self.path, e)),
-        )
+        Some(self.next_line()?.map(|l| Results::values(&l)))
     }
 }
 
