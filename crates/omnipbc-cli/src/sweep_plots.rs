@@ -387,3 +387,58 @@ smallest to the largest)."
         }
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::{blocks, MAX_BLOCKS};
+    use omnipbc_sim::sweep::{Axis, Sampling, SweepSpec};
+    use std::fmt::Write as _;
+
+    /// A 201 x 2 grid (runs in the sweep's order, the second axis fastest) whose value is the
+    /// run index, except the runs with first-axis point 198 to 200 and second-axis point 1,
+    /// which have none: blocks of 3 x 1 points, each the largest run index in it, and the
+    /// block with no value NaN.
+    #[test]
+    fn heat_map_blocks_hold_the_largest_value_of_their_points() {
+        let axis = |key: &str, points| Axis {
+            key: key.into(),
+            lo: 0.0,
+            hi: 1.0,
+            points,
+        };
+        let spec = SweepSpec {
+            file: "grid.toml".into(),
+            base: String::new(),
+            axes: vec![axis("a", 201), axis("b", 2)],
+            sampling: Sampling::Grid,
+            seed: 1,
+            seed_key: None,
+        };
+        let dir = tempfile::tempdir().unwrap();
+        let mut text = String::from("run,z\n");
+        for run in 0..402 {
+            let (k0, k1) = (run / 2, run % 2);
+            if k0 >= 198 && k1 == 1 {
+                let _ = writeln!(text, "{run},");
+            } else {
+                let _ = writeln!(text, "{run},{run}");
+            }
+        }
+        std::fs::write(dir.path().join("results.csv"), text).unwrap();
+        let b = blocks(dir.path(), &spec, Some(1)).unwrap();
+        assert_eq!((b.bx, b.by, b.nx, b.ny), (3, 1, 67, 2));
+        assert!(b.nx <= MAX_BLOCKS && b.ny <= MAX_BLOCKS);
+        for i in 0..67 {
+            for j in 0..2 {
+                let v = b.values[i * 2 + j];
+                if i == 66 && j == 1 {
+                    assert!(v.is_nan(), "block ({i}, {j}): {v}");
+                } else {
+                    // The largest first-axis point of block i is 3 i + 2 (200 at most).
+                    let k0 = (3 * i + 2).min(200);
+                    assert_eq!(v, (k0 * 2 + j) as f64, "block ({i}, {j})");
+                }
+            }
+        }
+    }
+}
