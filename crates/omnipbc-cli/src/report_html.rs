@@ -538,15 +538,29 @@ fn compare_data(runs: &[&Run]) -> String {
     j.finish()
 }
 
-/// The page around `body`, with `data` (from [`Json`], whose strings hold no `</`).
-fn page(title: &str, body: &str, data: &str) -> String {
-    format!(
+/// Writes the page around `body`, with `data` (from [`Json`], whose strings hold no `</`),
+/// to `w`.
+fn write_page(
+    w: &mut impl std::io::Write,
+    title: &str,
+    body: &str,
+    data: &str,
+) -> std::io::Result<()> {
+    write!(
+        w,
         "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">\
 <meta name=\"viewport\" content=\"width=device-width, initial-scale=1\">\
 <title>{}</title><style>{CSS}</style></head><body>\n{body}\n\
 <script id=\"data\" type=\"application/json\">{data}</script>\n<script>{JS}</script>\n</body></html>\n",
         esc(title)
     )
+}
+
+/// Writes the page to `path` as it is formatted (the page is not held whole a second time).
+fn write_page_file(path: &Path, title: &str, body: &str, data: &str) -> std::io::Result<()> {
+    let mut f = std::io::BufWriter::new(fs::File::create(path)?);
+    write_page(&mut f, title, body, data)?;
+    std::io::Write::flush(&mut f)
 }
 
 fn stage_html() -> &'static str {
@@ -599,7 +613,7 @@ pub fn write_run(dir: &Path, run: &Run, summary: &RunSummary, plots: bool) -> st
             "energy",
         ]));
     }
-    fs::write(dir.join("report.html"), page(&s.name, &body, &data))
+    write_page_file(&dir.join("report.html"), &s.name, &body, &data)
 }
 
 /// Writes `dir/report.html` for a comparison: every controller's robot on one stage.
@@ -652,9 +666,11 @@ pub fn write_compare(
     if plots {
         body.push_str(&figures_html(&["errors", "voltages"]));
     }
-    fs::write(
-        dir.join("report.html"),
-        page(&format!("{}: comparison", s.name), &body, &data),
+    write_page_file(
+        &dir.join("report.html"),
+        &format!("{}: comparison", s.name),
+        &body,
+        &data,
     )
 }
 
@@ -769,9 +785,11 @@ runs holding each column's minimum and maximum (results.csv holds all).</p>",
         .str(title)
         .close('}');
     let data = data.finish();
-    fs::write(
-        dir.join("report.html"),
-        page(&format!("{title}: sweep"), &body, &data),
+    write_page_file(
+        &dir.join("report.html"),
+        &format!("{title}: sweep"),
+        &body,
+        &data,
     )
 }
 
@@ -1088,7 +1106,9 @@ mod tests {
     fn script_end_tags_in_names_are_escaped() {
         let mut data = Json::with_capacity(64);
         data.open('{').key("title").str("</script><b>").close('}');
-        let html = page("a</script>", "", &data.finish());
+        let mut html = Vec::new();
+        super::write_page(&mut html, "a</script>", "", &data.finish()).unwrap();
+        let html = String::from_utf8(html).unwrap();
         assert_eq!(html.matches("</script>").count(), 2, "{html}");
     }
 }
