@@ -332,7 +332,18 @@ fn esc(s: &str) -> String {
 
 /// A table: header cells and rows of cells (already text), escaped here.
 fn table(head: &[&str], rows: &[Vec<String>]) -> String {
-    let mut h = String::from("<table><thead><tr>");
+    let mut h = String::new();
+    table_into(&mut h, head, rows.iter().map(|r| r.iter()));
+    h
+}
+
+/// [`table`] appended to `h`, its rows taken one at a time from `rows`.
+fn table_into<C: std::fmt::Display>(
+    h: &mut String,
+    head: &[&str],
+    rows: impl Iterator<Item = impl Iterator<Item = C>>,
+) {
+    h.push_str("<table><thead><tr>");
     for c in head {
         let _ = write!(h, "<th>{}</th>", esc(c));
     }
@@ -340,12 +351,11 @@ fn table(head: &[&str], rows: &[Vec<String>]) -> String {
     for r in rows {
         h.push_str("<tr>");
         for c in r {
-            let _ = write!(h, "<td>{}</td>", esc(c));
+            let _ = write!(h, "<td>{}</td>", esc(&c.to_string()));
         }
         h.push_str("</tr>");
     }
     h.push_str("</tbody></table>");
-    h
 }
 
 const METRIC_HEAD: [&str; 9] = [
@@ -528,15 +538,29 @@ fn compare_data(runs: &[&Run]) -> String {
     j.finish()
 }
 
-/// The page around `body`, with `data` (from [`Json`], whose strings hold no `</`).
-fn page(title: &str, body: &str, data: &str) -> String {
-    format!(
+/// Writes the page around `body`, with `data` (from [`Json`], whose strings hold no `</`),
+/// to `w`.
+fn write_page(
+    w: &mut impl std::io::Write,
+    title: &str,
+    body: &str,
+    data: &str,
+) -> std::io::Result<()> {
+    write!(
+        w,
         "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">\
 <meta name=\"viewport\" content=\"width=device-width, initial-scale=1\">\
 <title>{}</title><style>{CSS}</style></head><body>\n{body}\n\
 <script id=\"data\" type=\"application/json\">{data}</script>\n<script>{JS}</script>\n</body></html>\n",
         esc(title)
     )
+}
+
+/// Writes the page to `path` as it is formatted (the page is not held whole a second time).
+fn write_page_file(path: &Path, title: &str, body: &str, data: &str) -> std::io::Result<()> {
+    let mut f = std::io::BufWriter::new(fs::File::create(path)?);
+    write_page(&mut f, title, body, data)?;
+    std::io::Write::flush(&mut f)
 }
 
 fn stage_html() -> &'static str {
@@ -589,7 +613,7 @@ pub fn write_run(dir: &Path, run: &Run, summary: &RunSummary, plots: bool) -> st
             "energy",
         ]));
     }
-    fs::write(dir.join("report.html"), page(&s.name, &body, &data))
+    write_page_file(&dir.join("report.html"), &s.name, &body, &data)
 }
 
 /// Writes `dir/report.html` for a comparison: every controller's robot on one stage.
@@ -642,50 +666,116 @@ pub fn write_compare(
     if plots {
         body.push_str(&figures_html(&["errors", "voltages"]));
     }
-    fs::write(
-        dir.join("report.html"),
-        page(&format!("{}: comparison", s.name), &body, &data),
+    write_page_file(
+        &dir.join("report.html"),
+        &format!("{}: comparison", s.name),
+        &body,
+        &data,
     )
 }
 
-/// The most result rows a sweep's report lists (results.csv holds them all).
-pub const MAX_SWEEP_ROWS: usize = 2000;
+/// A number of the sweep's tables: six decimals, "-" for none (NaN).
+fn sweep_cell(v: f64) -> String {
+    if v.is_nan() {
+        "-".into()
+    } else {
+        format!("{v:.6}")
+    }
+}
 
-/// Writes `dir/report.html` for a finished sweep: its results as a table and the summary
-/// figure (inline SVG, when it was drawn).
+/// Writes `dir/report.html` for a finished sweep: each column's exact statistics over every
+/// run, the listed runs (all of them up to [`crate::sweep_summary::MAX_LISTED`]; beyond,
+/// every k-th, the last and each column's extremes, as the page says), and the summary
+/// figure (inline SVG, when it was drawn) with its note.
 pub fn write_sweep(
     dir: &Path,
     title: &str,
-    header: &[String],
-    rows: &[Vec<f64>],
-    figure: Option<&str>,
+    summary: &crate::sweep_summary::Summary,
+    figure: Option<(&str, String)>,
 ) -> std::io::Result<()> {
+    let s = summary;
     let mut body = format!(
-        "<h1>{}: sweep</h1><p class=\"sub\">omnipbc sweep: {} runs{}</p>",
+        "<h1>{}: sweep</h1><p class=\"sub\">omnipbc sweep: {} runs</p>",
         esc(title),
-        rows.len(),
-        if rows.len() > MAX_SWEEP_ROWS {
-            format!(", the first {MAX_SWEEP_ROWS} listed (results.csv holds all)")
-        } else {
-            String::new()
-        }
+        s.rows,
     );
-    if let Some(name) = figure {
+    if let Some((name, note)) = figure {
         let svg = fs::read_to_string(dir.join(format!("{name}.svg")))?;
         // The SVG file's XML declaration is not valid inside HTML.
         let start = svg.find("<svg").unwrap_or(0);
         body.push_str("<div class=\"figure\">");
         body.push_str(&svg[start..]);
         body.push_str("</div>");
+        let _ = write!(body, "<p class=\"note\">{}</p>", esc(&note));
     }
-    let head: Vec<&str> = header.iter().map(String::as_str).collect();
-    let cells: Vec<Vec<String>> = rows
+    let _ = write!(
+        body,
+        "<h2>Statistics</h2><p>Over all {} runs, exact (each column's finite values; the run of \
+the minimum and of the maximum is the first one holding it; seeds are not summarised).</p><div class=\"scroll\" id=\"stats\">",
+        s.rows
+    );
+    let stats: Vec<Vec<String>> = s
+        .header
         .iter()
-        .take(MAX_SWEEP_ROWS)
-        .map(|r| r.iter().map(|v| format!("{v:.6}")).collect())
+        .zip(&s.columns)
+        .filter_map(|(name, c)| Some((name, c.as_ref()?)))
+        .map(|(name, c)| {
+            let at = |e: Option<(f64, usize)>| match e {
+                Some((v, r)) => (sweep_cell(v), r.to_string()),
+                None => ("-".into(), "-".into()),
+            };
+            let ((min, min_run), (max, max_run)) = (at(c.min), at(c.max));
+            vec![
+                name.clone(),
+                c.count.to_string(),
+                min,
+                min_run,
+                sweep_cell(c.mean()),
+                max,
+                max_run,
+            ]
+        })
         .collect();
-    body.push_str("<h2>Results</h2><div class=\"scroll\">");
-    body.push_str(&table(&head, &cells));
+    body.push_str(&table(
+        &[
+            "column",
+            "runs with a value",
+            "min",
+            "run of min",
+            "mean",
+            "max",
+            "run of max",
+        ],
+        &stats,
+    ));
+    body.push_str("</div><h2>Results</h2>");
+    if s.listed.len() < s.rows {
+        let _ = write!(
+            body,
+            "<p>{} of the {} runs listed: runs 0, {k}, {}, ... (one in {k}), the last, and the \
+runs holding each column's minimum and maximum (results.csv holds all).</p>",
+            s.listed.len(),
+            s.rows,
+            2 * s.stride,
+            k = s.stride,
+        );
+    }
+    let head: Vec<&str> = s.header.iter().map(String::as_str).collect();
+    body.push_str("<div class=\"scroll\" id=\"results\">");
+    table_into(
+        &mut body,
+        &head,
+        s.listed.iter().map(|l| {
+            // The seed as written (an f64 would round it), the numbers with six decimals.
+            l.values.iter().enumerate().map(|(j, v)| {
+                if s.header.get(j).map(String::as_str) == Some(crate::sweep_summary::SEED) {
+                    l.seed.clone()
+                } else {
+                    format!("{v:.6}")
+                }
+            })
+        }),
+    );
     body.push_str("</div>");
     let mut data = Json::with_capacity(64);
     data.open('{')
@@ -695,9 +785,11 @@ pub fn write_sweep(
         .str(title)
         .close('}');
     let data = data.finish();
-    fs::write(
-        dir.join("report.html"),
-        page(&format!("{title}: sweep"), &body, &data),
+    write_page_file(
+        &dir.join("report.html"),
+        &format!("{title}: sweep"),
+        &body,
+        &data,
     )
 }
 
@@ -1014,7 +1106,9 @@ mod tests {
     fn script_end_tags_in_names_are_escaped() {
         let mut data = Json::with_capacity(64);
         data.open('{').key("title").str("</script><b>").close('}');
-        let html = page("a</script>", "", &data.finish());
+        let mut html = Vec::new();
+        super::write_page(&mut html, "a</script>", "", &data.finish()).unwrap();
+        let html = String::from_utf8(html).unwrap();
         assert_eq!(html.matches("</script>").count(), 2, "{html}");
     }
 }

@@ -8,16 +8,16 @@ use std::path::{Path, PathBuf};
 
 /// Where a row is: its file (an index into the caller's list of files), its byte offset
 /// and its length (without the newline). A sweep keeps these instead of the rows' text, so
-/// that its memory does not grow with the rows' contents (about 30 bytes per run in the
-/// index instead of the row's several hundred).
+/// that its memory does not grow with the rows' contents (16 bytes per run, 24 with the
+/// run, in the index instead of the row's several hundred).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub(crate) struct RowAt {
-    /// Which file of the caller's list.
-    pub file: usize,
     /// The row's first byte.
     pub offset: u64,
+    /// Which file of the caller's list.
+    pub file: u32,
     /// The row's length in bytes, newline excluded.
-    pub len: usize,
+    pub len: u32,
 }
 
 /// The journal's rows by run index (located in file `file` of the caller's list), after
@@ -80,14 +80,17 @@ pub(crate) fn read_journal(
                     found: format!("\"{text}\""),
                     expected: format!("a row of {columns} fields"),
                 })?;
-            rows.insert(
-                run,
-                RowAt {
-                    file,
-                    offset,
-                    len: text.len(),
-                },
-            );
+            let at = u32::try_from(file)
+                .ok()
+                .zip(u32::try_from(text.len()).ok())
+                .map(|(file, len)| RowAt { offset, file, len })
+                .ok_or_else(|| SweepError::File {
+                    path: path.to_path_buf(),
+                    line: Some(n),
+                    found: format!("a row of {} bytes", text.len()),
+                    expected: format!("rows of at most {} bytes", u32::MAX),
+                })?;
+            rows.insert(run, at);
         }
         offset += got as u64;
     }
@@ -108,7 +111,7 @@ pub(crate) fn read_journal_text(
         .into_iter()
         .map(|(run, r)| {
             let start = r.offset as usize;
-            let text = bytes.get(start..start + r.len).unwrap_or_default();
+            let text = bytes.get(start..start + r.len as usize).unwrap_or_default();
             (run, String::from_utf8_lossy(text).into_owned())
         })
         .collect())
@@ -181,11 +184,11 @@ pub(super) fn write_results(
         writeln!(out, "{header}").map_err(|e| io(&tmp, e))?;
         let mut row = Vec::new();
         for r in rows {
-            let src = &mut sources[r.file];
-            row.resize(r.len, 0);
+            let src = &mut sources[r.file as usize];
+            row.resize(r.len as usize, 0);
             src.seek(SeekFrom::Start(r.offset))
                 .and_then(|_| src.read_exact(&mut row))
-                .map_err(|e| io(&files[r.file], e))?;
+                .map_err(|e| io(&files[r.file as usize], e))?;
             out.write_all(&row)
                 .and_then(|()| out.write_all(b"\n"))
                 .map_err(|e| io(&tmp, e))?;
@@ -199,28 +202,78 @@ pub(super) fn write_results(
     written
 }
 
-/// Reads `results.csv` of a finished sweep: the header and the numeric columns (booleans
-/// as 0/1, empty fields as NaN).
-pub fn read_results(dir: &Path) -> Result<(Vec<String>, Vec<Vec<f64>>), SweepError> {
-    let p = results_path(dir);
-    let text = fs::read_to_string(&p).map_err(|e| io(&p, e))?;
-    let mut lines = text.lines();
-    let header: Vec<String> = lines
-        .next()
-        .unwrap_or_default()
-        .split(',')
-        .map(str::to_string)
-        .collect();
-    let rows = lines
-        .map(|l| {
-            l.split(',')
-                .map(|f| match f {
-                    "true" => 1.0,
-                    "false" => 0.0,
-                    x => x.parse().unwrap_or(f64::NAN),
-                })
-                .collect()
+/// One field of `results.csv` as a number: booleans as 0/1, empty or other fields as NaN.
+fn field_value(f: &str) -> f64 {
+    match f {
+        "true" => 1.0,
+        "false" => 0.0,
+        x => x.parse().unwrap_or(f64::NAN),
+    }
+}
+
+/// `results.csv` of a finished sweep, read row by row: the header, then one item per row
+/// with its numeric fields (booleans as 0/1, empty fields as NaN). It holds one line at a
+/// time, so reading a sweep of any size takes the same memory.
+pub struct Results {
+    path: PathBuf,
+    header: Vec<String>,
+    lines: std::io::Lines<std::io::BufReader<fs::File>>,
+}
+
+impl Results {
+    /// Opens `results.csv` in the sweep directory `dir` and reads its header.
+    pub fn open(dir: &Path) -> Result<Results, SweepError> {
+        use std::io::BufRead;
+        let path = results_path(dir);
+        let f = fs::File::open(&path).map_err(|e| io(&path, e))?;
+        let mut lines = std::io::BufReader::new(f).lines();
+        let header = match lines.next() {
+            Some(l) => l
+                .map_err(|e| io(&path, e))?
+                .split(',')
+                .map(str::to_string)
+                .collect(),
+            None => vec![String::new()],
+        };
+        Ok(Results {
+            path,
+            header,
+            lines,
         })
-        .collect();
+    }
+
+    /// The column names.
+    pub fn header(&self) -> &[String] {
+        &self.header
+    }
+
+    /// The next row as text (fields separated by commas), for the fields a number would
+    /// round (`seed`, a 64-bit integer); [`Results::values`] gives its numbers.
+    pub fn next_line(&mut self) -> Option<Result<String, SweepError>> {
+        let line = self.lines.next()?;
+        Some(line.map_err(|e| io(&self.path, e)))
+    }
+
+    /// The numeric fields of a row's text: booleans as 0/1, empty or other fields as NaN.
+    pub fn values(line: &str) -> Vec<f64> {
+        line.split(',').map(field_value).collect()
+    }
+}
+
+impl Iterator for Results {
+    type Item = Result<Vec<f64>, SweepError>;
+
+    fn next(&mut self) -> Option<Self::Item> {
+        Some(self.next_line()?.map(|l| Results::values(&l)))
+    }
+}
+
+/// Reads `results.csv` of a finished sweep whole: the header and the numeric columns
+/// (booleans as 0/1, empty fields as NaN). Its memory grows with the runs; [`Results`]
+/// reads the rows one at a time.
+pub fn read_results(dir: &Path) -> Result<(Vec<String>, Vec<Vec<f64>>), SweepError> {
+    let results = Results::open(dir)?;
+    let header = results.header().to_vec();
+    let rows = results.collect::<Result<Vec<_>, _>>()?;
     Ok((header, rows))
 }
