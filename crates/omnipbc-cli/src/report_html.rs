@@ -12,6 +12,7 @@ use omnipbc_core::params::{ContactRadius, RobotParams};
 use omnipbc_sim::metrics::{tracking_error, ErrorMetrics};
 use omnipbc_sim::report::Run;
 use omnipbc_sim::summary::RunSummary;
+use serde::Serialize;
 use std::fmt::Write as _;
 use std::fs;
 use std::path::Path;
@@ -32,140 +33,80 @@ pub const WHEEL_ANGLES: [f64; 3] = [
     1.5 * std::f64::consts::PI,
 ];
 
-/// The page's data as compact JSON written straight into a string, byte for byte what
-/// serde_json's `to_string` writes for the same values: its maps sort their keys, so every
-/// object here lists its keys in byte order; numbers in zmij's shortest form (serde_json's),
-/// non-finite ones as `null`; strings escaped as serde_json escapes them, and `</` inside a
-/// string as `<\/` so that no string ends the script element early.
-pub(crate) struct Json {
-    s: String,
-    /// Whether the next key or value needs a comma before it.
-    comma: bool,
+/// One plot line: its colour, name and decimated (t, value) points. The page's data are
+/// these structs serialised by serde_json (no `Value` tree), their fields declared in byte
+/// order, as a serde_json map would list its keys.
+#[derive(Serialize)]
+struct Line<'a> {
+    color: &'a str,
+    name: String,
+    t: Vec<f64>,
+    v: Vec<f64>,
 }
 
-impl Json {
-    /// An empty document with room for `bytes`.
-    pub(crate) fn with_capacity(bytes: usize) -> Self {
-        Self {
-            s: String::with_capacity(bytes),
-            comma: false,
-        }
-    }
+/// A plot: its lines, whether they are steps (written only when they are), title and unit.
+#[derive(Serialize)]
+struct Plot<'a> {
+    lines: Vec<Line<'a>>,
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    step: bool,
+    title: &'a str,
+    unit: &'a str,
+}
 
-    fn separate(&mut self) {
-        if self.comma {
-            self.s.push(',');
-        }
-    }
+/// What the page draws the robot from.
+#[derive(Serialize)]
+struct RobotData {
+    contact_inner: f64,
+    contact_outer: f64,
+    voltage_limit: Option<f64>,
+    wheel_angles: [f64; 3],
+    wheel_radius: f64,
+}
 
-    /// Opens an object or array (`{` or `[`).
-    pub(crate) fn open(&mut self, bracket: char) -> &mut Self {
-        self.separate();
-        self.s.push(bracket);
-        self.comma = false;
-        self
-    }
+/// The animated robot of one run: its frames (rows of timeseries.csv).
+#[derive(Serialize)]
+struct Track<'a> {
+    #[serde(rename = "L")]
+    l: Option<[Vec<f64>; 3]>,
+    color: &'a str,
+    complete: bool,
+    name: &'a str,
+    row: Vec<usize>,
+    t: Vec<f64>,
+    theta: Vec<f64>,
+    u: [Vec<f64>; 3],
+    x: Vec<f64>,
+    x_d: Vec<f64>,
+    /// The odometry's pose estimate; `null` for a sensor that measures the pose.
+    x_hat: Option<Vec<f64>>,
+    y: Vec<f64>,
+    y_d: Vec<f64>,
+    y_hat: Option<Vec<f64>>,
+}
 
-    /// Closes an object or array (`}` or `]`).
-    pub(crate) fn close(&mut self, bracket: char) -> &mut Self {
-        self.s.push(bracket);
-        self.comma = true;
-        self
-    }
+/// The data of a run's or a comparison's page.
+#[derive(Serialize)]
+struct PageData<'a> {
+    kind: &'a str,
+    plots: Vec<Plot<'a>>,
+    robot: RobotData,
+    title: &'a str,
+    tracks: Vec<Track<'a>>,
+}
 
-    /// An object's key; its value comes next.
-    pub(crate) fn key(&mut self, k: &str) -> &mut Self {
-        self.separate();
-        self.quoted(k);
-        self.s.push(':');
-        self.comma = false;
-        self
-    }
+/// `data` as compact JSON, with `</` written `<\/` so that no string ends the script element
+/// early (serde_json writes non-finite numbers as `null`).
+fn to_json(data: &impl Serialize) -> String {
+    serde_json::to_string(data)
+        .unwrap_or_else(|_| "null".to_string())
+        .replace("</", "<\\/")
+}
 
-    /// A string value.
-    pub(crate) fn str(&mut self, v: &str) -> &mut Self {
-        self.separate();
-        self.quoted(v);
-        self.comma = true;
-        self
-    }
-
-    /// A number as it is (`null` if not finite).
-    pub(crate) fn num(&mut self, v: f64) -> &mut Self {
-        self.separate();
-        if v.is_finite() {
-            self.s.push_str(zmij::Buffer::new().format_finite(v));
-        } else {
-            self.s.push_str("null");
-        }
-        self.comma = true;
-        self
-    }
-
-    /// An array of the numbers `v` rounded to `decimals` places (non-finite ones `null`).
-    fn rounded(&mut self, v: impl Iterator<Item = f64>, decimals: i32) -> &mut Self {
-        let scale = 10f64.powi(decimals);
-        self.open('[');
-        for x in v {
-            // A non-finite `x` stays non-finite.
-            self.num((x * scale).round() / scale);
-        }
-        self.close(']')
-    }
-
-    /// An unsigned integer.
-    fn int(&mut self, v: usize) -> &mut Self {
-        self.separate();
-        let _ = write!(self.s, "{v}");
-        self.comma = true;
-        self
-    }
-
-    /// `true` or `false`.
-    fn bool(&mut self, v: bool) -> &mut Self {
-        self.separate();
-        self.s.push_str(if v { "true" } else { "false" });
-        self.comma = true;
-        self
-    }
-
-    /// `null`.
-    fn null(&mut self) -> &mut Self {
-        self.separate();
-        self.s.push_str("null");
-        self.comma = true;
-        self
-    }
-
-    /// `v` quoted and escaped: `"` and `\\` with a backslash, the control characters as
-    /// `\n`-style or `\u00XX` escapes (lower-case hex), `/` after `<` as `\/`.
-    fn quoted(&mut self, v: &str) {
-        self.s.push('"');
-        let mut previous = '\0';
-        for c in v.chars() {
-            match c {
-                '"' => self.s.push_str("\\\""),
-                '\\' => self.s.push_str("\\\\"),
-                '\n' => self.s.push_str("\\n"),
-                '\r' => self.s.push_str("\\r"),
-                '\t' => self.s.push_str("\\t"),
-                '\u{8}' => self.s.push_str("\\b"),
-                '\u{c}' => self.s.push_str("\\f"),
-                '/' if previous == '<' => self.s.push_str("\\/"),
-                c if c < ' ' => {
-                    let _ = write!(self.s, "\\u{:04x}", u32::from(c));
-                }
-                c => self.s.push(c),
-            }
-            previous = c;
-        }
-        self.s.push('"');
-    }
-
-    /// The document.
-    pub(crate) fn finish(self) -> String {
-        self.s
-    }
+/// `v` rounded to `decimals` places (a non-finite value stays non-finite: `null`).
+fn rounded(v: impl Iterator<Item = f64>, decimals: i32) -> Vec<f64> {
+    let scale = 10f64.powi(decimals);
+    v.map(|x| (x * scale).round() / scale).collect()
 }
 
 /// The rows the animation keeps: every k-th, and the last.
@@ -212,24 +153,31 @@ pub fn min_max(v: &[f64], buckets: usize) -> Vec<(usize, f64)> {
     out
 }
 
-/// One plot line: its name, colour and decimated (t, value) points.
-fn line(j: &mut Json, name: &str, color: &str, t: &[f64], v: &[f64], decimals: i32) {
+/// One plot line from its (t, value) samples, decimated.
+fn line<'a>(
+    name: impl Into<String>,
+    color: &'a str,
+    t: &[f64],
+    v: &[f64],
+    decimals: i32,
+) -> Line<'a> {
     let pts = min_max(v, PLOT_BUCKETS);
-    j.open('{').key("color").str(color).key("name").str(name);
-    j.key("t").rounded(pts.iter().map(|(k, _)| t[*k]), 4);
-    j.key("v").rounded(pts.iter().map(|(_, y)| *y), decimals);
-    j.close('}');
+    Line {
+        color,
+        name: name.into(),
+        t: rounded(pts.iter().map(|(k, _)| t[*k]), 4),
+        v: rounded(pts.iter().map(|(_, y)| *y), decimals),
+    }
 }
 
-/// A plot: its title, unit, whether its lines are steps, and lines written by `lines`.
-fn plot(j: &mut Json, title: &str, unit: &str, step: bool, lines: impl FnOnce(&mut Json)) {
-    j.open('{').key("lines").open('[');
-    lines(j);
-    j.close(']');
-    if step {
-        j.key("step").bool(true);
+/// A plot of `lines`.
+fn plot<'a>(title: &'a str, unit: &'a str, step: bool, lines: Vec<Line<'a>>) -> Plot<'a> {
+    Plot {
+        lines,
+        step,
+        title,
+        unit,
     }
-    j.key("title").str(title).key("unit").str(unit).close('}');
 }
 
 const PALETTE: [&str; 6] = [
@@ -237,90 +185,49 @@ const PALETTE: [&str; 6] = [
 ];
 const DESIRED: &str = "#aaaaaa";
 
-fn robot_json(j: &mut Json, robot: &RobotParams<f64>, voltage_limit: Option<f64>) {
-    let (inner, outer) = match robot.contact() {
+fn robot_data(robot: &RobotParams<f64>, voltage_limit: Option<f64>) -> RobotData {
+    let (contact_inner, contact_outer) = match robot.contact() {
         ContactRadius::Single(l) => (l, l),
         ContactRadius::Dual { inner, outer } => (inner, outer),
     };
-    j.open('{');
-    j.key("contact_inner").num(inner);
-    j.key("contact_outer").num(outer);
-    j.key("voltage_limit");
-    match voltage_limit {
-        Some(v) => j.num(v),
-        None => j.null(),
-    };
-    j.key("wheel_angles").open('[');
-    for a in WHEEL_ANGLES {
-        j.num(a);
+    RobotData {
+        contact_inner,
+        contact_outer,
+        voltage_limit,
+        wheel_angles: WHEEL_ANGLES,
+        wheel_radius: robot.wheel_radius(),
     }
-    j.close(']');
-    j.key("wheel_radius").num(robot.wheel_radius());
-    j.close('}');
 }
 
 /// The animated robot of one run: its frames (rows of timeseries.csv).
-fn track(j: &mut Json, name: &str, color: &str, run: &Run) {
+fn track<'a>(name: &'a str, color: &'a str, run: &Run) -> Track<'a> {
     let rec = &run.records;
     let rows = frame_rows(rec.len());
-    let col = |j: &mut Json, f: &dyn Fn(usize) -> f64, d: i32| {
-        j.rounded(rows.iter().map(|&k| f(k)), d);
-    };
+    let col = |f: &dyn Fn(usize) -> f64, d: i32| rounded(rows.iter().map(|&k| f(k)), d);
     let odometry = matches!(
         run.scenario.measurement,
         omnipbc_sim::hardware::MeasurementSpec::Odometry { .. }
     );
-    // The odometry's pose estimate; `null` for a sensor that measures the pose.
-    let estimate = |j: &mut Json, f: &dyn Fn(usize) -> f64| {
-        if odometry {
-            col(j, f, 5);
-        } else {
-            j.null();
-        }
-    };
-    j.open('{').key("L");
-    match &run.contact {
-        Some(c) => {
-            j.open('[');
-            for i in 0..3 {
-                col(j, &|k| c.radii[k][i], 5);
-            }
-            j.close(']');
-        }
-        None => {
-            j.null();
-        }
+    let estimate = |i: usize| odometry.then(|| col(&|k| rec[k].measurement.q[i], 5));
+    Track {
+        l: run
+            .contact
+            .as_ref()
+            .map(|c| core::array::from_fn(|i| col(&|k| c.radii[k][i], 5))),
+        color,
+        complete: run.failure.is_none(),
+        name,
+        t: col(&|k| rec[k].t, 6),
+        theta: col(&|k| rec[k].q.z, 6),
+        u: core::array::from_fn(|i| col(&|k| rec[k].u[i], 3)),
+        x: col(&|k| rec[k].q.x, 6),
+        x_d: col(&|k| rec[k].reference.q.x, 5),
+        x_hat: estimate(0),
+        y: col(&|k| rec[k].q.y, 6),
+        y_d: col(&|k| rec[k].reference.q.y, 5),
+        y_hat: estimate(1),
+        row: rows,
     }
-    j.key("color").str(color);
-    j.key("complete").bool(run.failure.is_none());
-    j.key("name").str(name);
-    j.key("row").open('[');
-    for &k in &rows {
-        j.int(k);
-    }
-    j.close(']');
-    j.key("t");
-    col(j, &|k| rec[k].t, 6);
-    j.key("theta");
-    col(j, &|k| rec[k].q.z, 6);
-    j.key("u").open('[');
-    for i in 0..3 {
-        col(j, &|k| rec[k].u[i], 3);
-    }
-    j.close(']');
-    // x, then y: the pose, the desired pose and the estimate.
-    for (i, keys) in [["x", "x_d", "x_hat"], ["y", "y_d", "y_hat"]]
-        .iter()
-        .enumerate()
-    {
-        j.key(keys[0]);
-        col(j, &|k| rec[k].q[i], 6);
-        j.key(keys[1]);
-        col(j, &|k| rec[k].reference.q[i], 5);
-        j.key(keys[2]);
-        estimate(j, &|k| rec[k].measurement.q[i]);
-    }
-    j.close('}');
 }
 
 fn esc(s: &str) -> String {
@@ -414,131 +321,157 @@ fn log10_lyapunov(run: &Run) -> Vec<f64> {
 }
 
 /// The time plots of one run.
-fn run_plots(j: &mut Json, run: &Run) {
+fn run_plots(run: &Run) -> Vec<Plot<'static>> {
     let rec = &run.records;
     let t: Vec<f64> = rec.iter().map(|r| r.t).collect();
     let e: Vec<_> = rec.iter().map(tracking_error).collect();
     let s = |f: &dyn Fn(usize) -> f64| -> Vec<f64> { (0..rec.len()).map(f).collect() };
-    j.open('[');
-    plot(
-        j,
-        "Tracking error e = q - q_d",
-        "mm (e_theta: mrad)",
-        false,
-        |j| {
-            line(j, "e_x [mm]", PALETTE[0], &t, &s(&|k| 1e3 * e[k].x), 4);
-            line(j, "e_y [mm]", PALETTE[1], &t, &s(&|k| 1e3 * e[k].y), 4);
-            line(
-                j,
-                "e_theta [mrad]",
-                PALETTE[2],
-                &t,
-                &s(&|k| 1e3 * e[k].z),
-                4,
-            );
-        },
-    );
-    plot(j, "Motor voltages (applied)", "V", false, |j| {
-        for (i, color) in PALETTE.iter().take(3).enumerate() {
-            let name = format!("u{}", i + 1);
-            line(j, &name, color, &t, &s(&|k| rec[k].u[i]), 3);
-        }
-    });
-    let velocity = "Velocity: desired and actual (Fig. 6)";
-    plot(j, velocity, "m/s (theta': rad/s)", false, |j| {
-        line(j, "x_d'", DESIRED, &t, &s(&|k| rec[k].reference.q_dot.x), 4);
-        line(j, "x'", PALETTE[0], &t, &s(&|k| rec[k].q_dot.x), 4);
-        line(j, "y_d'", DESIRED, &t, &s(&|k| rec[k].reference.q_dot.y), 4);
-        line(j, "y'", PALETTE[1], &t, &s(&|k| rec[k].q_dot.y), 4);
-        line(
-            j,
-            "theta_d'",
-            DESIRED,
-            &t,
-            &s(&|k| rec[k].reference.q_dot.z),
-            4,
-        );
-        line(j, "theta'", PALETTE[2], &t, &s(&|k| rec[k].q_dot.z), 4);
-    });
+    let mut plots = vec![
+        plot(
+            "Tracking error e = q - q_d",
+            "mm (e_theta: mrad)",
+            false,
+            vec![
+                line("e_x [mm]", PALETTE[0], &t, &s(&|k| 1e3 * e[k].x), 4),
+                line("e_y [mm]", PALETTE[1], &t, &s(&|k| 1e3 * e[k].y), 4),
+                line("e_theta [mrad]", PALETTE[2], &t, &s(&|k| 1e3 * e[k].z), 4),
+            ],
+        ),
+        plot(
+            "Motor voltages (applied)",
+            "V",
+            false,
+            (0..3)
+                .map(|i| {
+                    line(
+                        format!("u{}", i + 1),
+                        PALETTE[i],
+                        &t,
+                        &s(&|k| rec[k].u[i]),
+                        3,
+                    )
+                })
+                .collect(),
+        ),
+        plot(
+            "Velocity: desired and actual (Fig. 6)",
+            "m/s (theta': rad/s)",
+            false,
+            vec![
+                line("x_d'", DESIRED, &t, &s(&|k| rec[k].reference.q_dot.x), 4),
+                line("x'", PALETTE[0], &t, &s(&|k| rec[k].q_dot.x), 4),
+                line("y_d'", DESIRED, &t, &s(&|k| rec[k].reference.q_dot.y), 4),
+                line("y'", PALETTE[1], &t, &s(&|k| rec[k].q_dot.y), 4),
+                line(
+                    "theta_d'",
+                    DESIRED,
+                    &t,
+                    &s(&|k| rec[k].reference.q_dot.z),
+                    4,
+                ),
+                line("theta'", PALETTE[2], &t, &s(&|k| rec[k].q_dot.z), 4),
+            ],
+        ),
+    ];
     if let Some(c) = &run.contact {
-        plot(j, "Contact radius of each wheel", "mm", true, |j| {
-            for (i, color) in PALETTE.iter().take(3).enumerate() {
-                let name = format!("L{}", i + 1);
-                line(j, &name, color, &t, &s(&|k| 1e3 * c.radii[k][i]), 2);
-            }
-        });
+        plots.push(plot(
+            "Contact radius of each wheel",
+            "mm",
+            true,
+            (0..3)
+                .map(|i| {
+                    let v = s(&|k| 1e3 * c.radii[k][i]);
+                    line(format!("L{}", i + 1), PALETTE[i], &t, &v, 2)
+                })
+                .collect(),
+        ));
     }
     let v = log10_lyapunov(run);
     if v.iter().any(|x| x.is_finite()) {
-        let title = "Lyapunov function of eq. (12), log10 (V / 1 V m)";
-        plot(j, title, "log10 V", false, |j| {
-            line(j, "log10 V", PALETTE[0], &t, &v, 3);
-        });
+        plots.push(plot(
+            "Lyapunov function of eq. (12), log10 (V / 1 V m)",
+            "log10 V",
+            false,
+            vec![line("log10 V", PALETTE[0], &t, &v, 3)],
+        ));
     }
-    j.close(']');
+    plots
 }
 
 /// The data of a run's page (its one track and its time plots).
 fn run_data(run: &Run) -> String {
     let s = &run.scenario;
     let robot = s.true_robot.unwrap_or(s.robot);
-    let mut j = Json::with_capacity(256 << 10);
-    j.open('{').key("kind").str("run").key("plots");
-    run_plots(&mut j, run);
-    j.key("robot");
-    robot_json(&mut j, &robot, s.voltage_limit);
-    j.key("title").str(&s.name).key("tracks").open('[');
-    track(&mut j, &s.name, PALETTE[0], run);
-    j.close(']').close('}');
-    j.finish()
+    to_json(&PageData {
+        kind: "run",
+        plots: run_plots(run),
+        robot: robot_data(&robot, s.voltage_limit),
+        title: &s.name,
+        tracks: vec![track(&s.name, PALETTE[0], run)],
+    })
 }
 
 /// The data of a comparison's page: every run's track, the error and voltage plots.
 fn compare_data(runs: &[&Run]) -> String {
-    let mut j = Json::with_capacity(256 << 10);
     let Some(first) = runs.first() else {
-        return j.finish();
+        return String::new();
     };
     let s = &first.scenario;
     let robot = s.true_robot.unwrap_or(s.robot);
-    let per = |j: &mut Json, f: &dyn Fn(&Run, usize) -> f64, d: i32| {
-        for (i, r) in runs.iter().enumerate() {
-            let t: Vec<f64> = r.records.iter().map(|x| x.t).collect();
-            let v: Vec<f64> = (0..r.records.len()).map(|k| f(r, k)).collect();
-            let name = r.scenario.controller.law.name();
-            line(j, name, PALETTE[i % PALETTE.len()], &t, &v, d);
-        }
+    let per = |f: &dyn Fn(&Run, usize) -> f64, d: i32| -> Vec<Line<'static>> {
+        runs.iter()
+            .enumerate()
+            .map(|(i, r)| {
+                let t: Vec<f64> = r.records.iter().map(|x| x.t).collect();
+                let v: Vec<f64> = (0..r.records.len()).map(|k| f(r, k)).collect();
+                let name = r.scenario.controller.law.name();
+                line(name, PALETTE[i % PALETTE.len()], &t, &v, d)
+            })
+            .collect()
     };
-    j.open('{')
-        .key("kind")
-        .str("compare")
-        .key("plots")
-        .open('[');
-    plot(&mut j, "Translation error |e_xy|", "mm", false, |j| {
-        per(
-            j,
-            &|r, k| 1e3 * omnipbc_sim::compare::translation_error(&r.records[k]),
-            4,
-        );
-    });
-    plot(&mut j, "Heading error e_theta", "mrad", false, |j| {
-        per(j, &|r, k| 1e3 * tracking_error(&r.records[k]).z, 4);
-    });
-    plot(&mut j, "Wheel 1 voltage (applied)", "V", false, |j| {
-        per(j, &|r, k| r.records[k].u.x, 3);
-    });
-    j.close(']').key("robot");
-    robot_json(&mut j, &robot, s.voltage_limit);
-    j.key("title").str(&s.name).key("tracks").open('[');
-    for (i, r) in runs.iter().enumerate() {
-        let name = r.scenario.controller.law.name();
-        track(&mut j, name, PALETTE[i % PALETTE.len()], r);
-    }
-    j.close(']').close('}');
-    j.finish()
+    let plots = vec![
+        plot(
+            "Translation error |e_xy|",
+            "mm",
+            false,
+            per(
+                &|r, k| 1e3 * omnipbc_sim::compare::translation_error(&r.records[k]),
+                4,
+            ),
+        ),
+        plot(
+            "Heading error e_theta",
+            "mrad",
+            false,
+            per(&|r, k| 1e3 * tracking_error(&r.records[k]).z, 4),
+        ),
+        plot(
+            "Wheel 1 voltage (applied)",
+            "V",
+            false,
+            per(&|r, k| r.records[k].u.x, 3),
+        ),
+    ];
+    to_json(&PageData {
+        kind: "compare",
+        plots,
+        robot: robot_data(&robot, s.voltage_limit),
+        title: &s.name,
+        tracks: runs
+            .iter()
+            .enumerate()
+            .map(|(i, r)| {
+                track(
+                    r.scenario.controller.law.name(),
+                    PALETTE[i % PALETTE.len()],
+                    r,
+                )
+            })
+            .collect(),
+    })
 }
 
-/// Writes the page around `body`, with `data` (from [`Json`], whose strings hold no `</`),
+/// Writes the page around `body`, with `data` (from [`to_json`], which holds no `</`),
 /// to `w`.
 fn write_page(
     w: &mut impl std::io::Write,
@@ -777,14 +710,15 @@ runs holding each column's minimum and maximum (results.csv holds all).</p>",
         }),
     );
     body.push_str("</div>");
-    let mut data = Json::with_capacity(64);
-    data.open('{')
-        .key("kind")
-        .str("sweep")
-        .key("title")
-        .str(title)
-        .close('}');
-    let data = data.finish();
+    #[derive(Serialize)]
+    struct SweepData<'a> {
+        kind: &'a str,
+        title: &'a str,
+    }
+    let data = to_json(&SweepData {
+        kind: "sweep",
+        title,
+    });
     write_page_file(
         &dir.join("report.html"),
         &format!("{title}: sweep"),
@@ -793,7 +727,7 @@ runs holding each column's minimum and maximum (results.csv holds all).</p>",
     )
 }
 
-/// The page data as the serde_json `Value` tree that [`Json`] replaces: an independent
+/// The page data as the serde_json `Value` tree the page's structs replace: an independent
 /// reference for the tests (serde_json sorts the keys, formats the numbers and escapes the
 /// strings itself).
 #[cfg(test)]
@@ -974,11 +908,6 @@ mod serde_reference {
         });
         data.to_string().replace("</", "<\\/")
     }
-
-    /// A string as serde_json writes it.
-    pub fn string(s: &str) -> String {
-        json!(s).to_string().replace("</", "<\\/")
-    }
 }
 
 #[cfg(test)]
@@ -1064,50 +993,10 @@ mod tests {
     }
 
     #[test]
-    fn strings_are_escaped_as_serde_json_escapes_them() {
-        let mut every: String = (0u8..0x80).map(char::from).collect();
-        every.push_str("</</ < / <\\/ é ∑ 😀 \u{7f}\u{80}\u{2028}");
-        for s in [every.as_str(), "", "</", "<", "/"] {
-            let mut j = Json::with_capacity(0);
-            j.str(s);
-            assert_eq!(j.finish(), serde_reference::string(s), "{s:?}");
-        }
-    }
-
-    #[test]
-    fn numbers_are_written_as_serde_json_writes_them() {
-        let values = [
-            0.0,
-            -0.0,
-            1.0,
-            -1.5,
-            0.1,
-            1e-7,
-            1e16,
-            1e21,
-            -2.5e-300,
-            5e-324,
-            f64::MAX,
-            f64::NAN,
-            f64::INFINITY,
-            f64::NEG_INFINITY,
-        ];
-        let mut j = Json::with_capacity(0);
-        j.open('[');
-        for v in values {
-            j.num(v);
-        }
-        j.close(']');
-        let reference: Vec<serde_json::Value> = values.iter().map(|&v| v.into()).collect();
-        assert_eq!(j.finish(), serde_json::Value::from(reference).to_string());
-    }
-
-    #[test]
     fn script_end_tags_in_names_are_escaped() {
-        let mut data = Json::with_capacity(64);
-        data.open('{').key("title").str("</script><b>").close('}');
+        let data = to_json(&serde_json::json!({"title": "</script><b>"}));
         let mut html = Vec::new();
-        super::write_page(&mut html, "a</script>", "", &data.finish()).unwrap();
+        super::write_page(&mut html, "a</script>", "", &data).unwrap();
         let html = String::from_utf8(html).unwrap();
         assert_eq!(html.matches("</script>").count(), 2, "{html}");
     }
