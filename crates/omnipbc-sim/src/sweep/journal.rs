@@ -267,13 +267,3 @@ impl Iterator for Results {
         Some(self.next_line()?.map(|l| Results::values(&l)))
     }
 }
-
-/// Reads `results.csv` of a finished sweep whole: the header and the numeric columns
-/// (booleans as 0/1, empty fields as NaN). Its memory grows with the runs; [`Results`]
-/// reads the rows one at a time.
-pub fn read_results(dir: &Path) -> Result<(Vec<String>, Vec<Vec<f64>>), SweepError> {
-    let results = Results::open(dir)?;
-    let header = results.header().to_vec();
-    let rows = results.collect::<Result<Vec<_>, _>>()?;
-    Ok((header, rows))
-}

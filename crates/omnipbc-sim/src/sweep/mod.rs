@@ -17,7 +17,7 @@ mod keys;
 mod runs;
 mod spec;
 
-pub use journal::{journal_path, read_results, results_path, Results, SPEC_FILE};
+pub use journal::{journal_path, results_path, Results, SPEC_FILE};
 pub use keys::set_key;
 pub use runs::Prepared;
 pub use spec::{
