@@ -106,12 +106,7 @@ impl Plant for NominalPlant {
         // from their series. The pose enters eq. (5) only through the heading, so the stages'
         // positions are never formed.
         let accel = |v: &Vector3<f64>, delta: f64| -> Vector3<f64> {
-            let (s, c) = if delta == 0.0 {
-                (s0, c0)
-            } else {
-                let (sd, cd) = small_sin_cos(delta);
-                (s0 * cd + c0 * sd, c0 * cd - s0 * sd)
-            };
+            let (s, c) = stage_sin_cos(s0, c0, delta);
             m.acceleration_rotated(s, c, v, &body_u) // eq. (5)
         };
         let v1 = Vector3::new(x[3], x[4], x[5]);
@@ -136,6 +131,19 @@ impl Plant for NominalPlant {
     }
     fn acceleration(&self, _t: f64, x: &Self::State, _mode: (), u: &Vector3<f64>) -> Vector3<f64> {
         self.model.acceleration(&self.pose(x), &self.velocity(x), u)
+    }
+}
+
+/// `(sin(theta_0 + delta), cos(theta_0 + delta))` from `s0 = sin theta_0`, `c0 = cos theta_0`
+/// by the angle-sum formulas, with [`small_sin_cos`] of `delta`: the heading of an RK4 stage
+/// from the step's initial one, without a `sin_cos` per stage.
+#[inline]
+pub(crate) fn stage_sin_cos(s0: f64, c0: f64, delta: f64) -> (f64, f64) {
+    if delta == 0.0 {
+        (s0, c0)
+    } else {
+        let (sd, cd) = small_sin_cos(delta);
+        (s0 * cd + c0 * sd, c0 * cd - s0 * sd)
     }
 }
 

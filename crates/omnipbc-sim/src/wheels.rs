@@ -41,7 +41,8 @@
 //! delta' = v_m - v
 //! ```
 
-use crate::plant::Plant;
+use crate::ode::rk4_step;
+use crate::plant::{stage_sin_cos, Plant};
 use nalgebra::{Matrix3, SVector, Vector3};
 use omnipbc_core::Model;
 
@@ -369,10 +370,7 @@ impl WheelsPlant {
             } => {
                 let mut bits = 0u8;
                 for i in 0..3 {
-                    let k = ((x[WHEEL_ANGLE + i] + phase[i]) / switch_angle).floor();
-                    // k odd: `k.rem_euclid(2.0) == 1.0`, without the software `fmod` it
-                    // calls (exact for every integer k below 2^53; false for NaN).
-                    if k - 2.0 * (k * 0.5).floor() == 1.0 {
+                    if floor_is_odd((x[WHEEL_ANGLE + i] + phase[i]) / switch_angle) {
                         bits |= 1 << i;
                     }
                 }
@@ -675,6 +673,24 @@ impl WheelsPlant {
     }
 }
 
+/// Whether `floor(s)` is odd; false for NaN and the infinities. Below `2^63` in magnitude by
+/// the truncating conversion to `i64` (exact for every double there), corrected by one below
+/// a negative non-integer; every larger double is an even integer. This avoids the two calls
+/// of the software `floor` that baseline x86-64 makes for `floor(s)` and `floor(s / 2)`, on
+/// the path of every step's mode check.
+#[inline]
+fn floor_is_odd(s: f64) -> bool {
+    if s.abs() < 9_223_372_036_854_775_808.0 {
+        let mut k = s as i64;
+        if k as f64 > s {
+            k -= 1;
+        }
+        k & 1 == 1
+    } else {
+        false
+    }
+}
+
 /// Accelerations of one evaluation: body `V'`, holding forces of stuck wheels, and (with
 /// backlash) the motor-side `v_m'`.
 struct Accel {
@@ -743,12 +759,17 @@ impl Plant for WheelsPlant {
         // on one side turns it away). Its angle does not change while held, so `contact`
         // stays what it was.
         let mut pinned = current.pinned;
-        for (i, p) in pinned.iter_mut().enumerate() {
-            *p = if *p || contact.outer(i) != current.contact.outer(i) {
-                self.held_at_transition(x, i, contact)
-            } else {
-                false
-            };
+        // Only a wheel that is held or has just crossed is examined. The guard keeps the
+        // heading's sin_cos (in `held_at_transition`) off the common path: inside the loop
+        // alone, the compiler hoists that call out of it and makes it on every step.
+        if contact != current.contact || pinned.iter().any(|p| *p) {
+            for (i, p) in pinned.iter_mut().enumerate() {
+                *p = if *p || contact.outer(i) != current.contact.outer(i) {
+                    self.held_at_transition(x, i, contact)
+                } else {
+                    false
+                };
+            }
         }
         let Some(fr) = self.options.friction else {
             return WheelsMode {
@@ -843,6 +864,78 @@ impl Plant for WheelsPlant {
             dx[WHEEL_ANGLE + i] = v[i] / r;
         }
         dx
+    }
+
+    /// RK4 under the held voltage, as [`rk4_step`] on [`Plant::derivative`]. Without the
+    /// optional physics and with no wheel held at a transition (the paper's switched
+    /// scenario) only the pose, the velocity and the wheel angles move, 9 of the 18
+    /// components, and the derivative depends on the heading and the velocity alone: the
+    /// step then integrates those 9, with the mode's `A` and mass matrix looked up once and
+    /// each stage's heading from the step's one `sin_cos` by the angle-sum formulas (as the
+    /// nominal plant's step). The other components keep their values, as the general step
+    /// leaves them (their derivative is 0). Otherwise it is the general step.
+    fn rk4_held(
+        &self,
+        t: f64,
+        x: &WheelsState,
+        mode: WheelsMode,
+        u: &Vector3<f64>,
+        h: f64,
+    ) -> WheelsState {
+        let o = &self.options;
+        let plain = o.armature_inductance.is_none()
+            && o.backlash.is_none()
+            && o.friction.is_none()
+            && o.disturbance.is_none()
+            && !mode.pinned.iter().any(|p| *p);
+        if !plain {
+            return rk4_step(&mut |tt, xx| self.derivative(tt, xx, mode, u), t, x, h);
+        }
+        let k = mode.contact.0 as usize & 7;
+        let a = &self.a[k];
+        let a_t = a.transpose();
+        let m_inv = &self.mass_inv[k];
+        let mass = self.model.params().mass();
+        let r = self.model.params().wheel_radius();
+        let (beta1, beta2) = (self.model.beta1(), self.model.beta2());
+        let (s0, c0) = x[THETA].sin_cos();
+        // The derivative (as in `derivative` and `body_acceleration`) at a stage with world
+        // velocity `qd` and heading theta_0 + delta: q'' and phi'.
+        let stage = |qd: &Vector3<f64>, delta: f64| -> (Vector3<f64>, Vector3<f64>) {
+            let (s, c) = stage_sin_cos(s0, c0, delta);
+            let w = qd.z;
+            let vb = Vector3::new(c * qd.x + s * qd.y, -s * qd.x + c * qd.y, w);
+            let v = a_t * vb; // rim speeds
+            let f = u * beta2 - v * beta1;
+            let coriolis = Vector3::new(-mass * w * vb.y, mass * w * vb.x, 0.0);
+            let vb_dot = m_inv * (a * f - coriolis);
+            let qdd = Vector3::new(
+                c * vb_dot.x - s * vb_dot.y - w * qd.y,
+                s * vb_dot.x + c * vb_dot.y + w * qd.x,
+                vb_dot.z,
+            );
+            (qdd, v / r)
+        };
+        let v1 = Vector3::new(x[VELOCITY], x[VELOCITY + 1], x[THETA_DOT]);
+        let (a1, p1) = stage(&v1, 0.0);
+        let v2 = v1 + a1 * (0.5 * h);
+        let (a2, p2) = stage(&v2, 0.5 * h * v1.z);
+        let v3 = v1 + a2 * (0.5 * h);
+        let (a3, p3) = stage(&v3, 0.5 * h * v2.z);
+        let v4 = v1 + a3 * h;
+        let (a4, p4) = stage(&v4, h * v3.z);
+        // x + h/6 k1 + h/3 k2 + h/3 k3 + h/6 k4, summed in that order (as `rk4_step`).
+        let (w1, w2) = (h / 6.0, h / 3.0);
+        let q0 = x.fixed_rows::<3>(POSE).into_owned();
+        let phi0 = x.fixed_rows::<3>(WHEEL_ANGLE).into_owned();
+        let q = q0 + v1 * w1 + v2 * w2 + v3 * w2 + v4 * w1;
+        let v = v1 + a1 * w1 + a2 * w2 + a3 * w2 + a4 * w1;
+        let phi = phi0 + p1 * w1 + p2 * w2 + p3 * w2 + p4 * w1;
+        let mut out = *x;
+        out.fixed_rows_mut::<3>(POSE).copy_from(&q);
+        out.fixed_rows_mut::<3>(VELOCITY).copy_from(&v);
+        out.fixed_rows_mut::<3>(WHEEL_ANGLE).copy_from(&phi);
+        out
     }
 
     fn pose(&self, x: &WheelsState) -> Vector3<f64> {

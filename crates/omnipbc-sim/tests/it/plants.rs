@@ -5,6 +5,9 @@ use nalgebra::{SVector, Vector3};
 use omnipbc_core::{Model, RobotParams};
 use omnipbc_sim::ode::rk4_step;
 use omnipbc_sim::plant::{small_sin_cos, NominalPlant, Plant};
+use omnipbc_sim::wheels::{
+    state, Contact, ContactMode, WheelsMode, WheelsOptions, WheelsPlant, WheelsState,
+};
 use proptest::prelude::*;
 
 fn plant() -> NominalPlant {
@@ -58,4 +61,128 @@ fn a_fast_turn_takes_the_exact_trigonometry() {
     let mut f = |t: f64, xx: &SVector<f64, 6>| p.derivative(t, xx, (), &u);
     let reference = rk4_step(&mut f, 0.0, &x, 1e-3);
     assert!((fast - reference).amax() <= 1e-13, "{fast} {reference}");
+}
+
+fn switched_wheels() -> WheelsPlant {
+    let model = Model::new(RobotParams::<f64>::paper()).expect("paper robot");
+    WheelsPlant::new(
+        model,
+        Contact::Switched {
+            inner: 0.147,
+            outer: 0.236,
+            switch_angle: std::f64::consts::PI,
+            phase: [0.0, 0.0, 0.0],
+        },
+        WheelsOptions::default(),
+    )
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(2000))]
+    /// The per-wheel plant's own step (9 of its 18 components, one `sin_cos`) is RK4 on its
+    /// derivative, in every contact mode; the components it does not integrate keep their
+    /// values exactly, as RK4 leaves a component whose derivative is 0.
+    #[test]
+    fn the_wheels_held_step_is_rk4_on_its_derivative(
+        q in prop::array::uniform3(-10.0f64..10.0),
+        v in prop::array::uniform3(-2.0f64..2.0),
+        phi in prop::array::uniform3(-50.0f64..50.0),
+        u in prop::array::uniform3(-24.0f64..24.0),
+        bits in 0u8..8,
+        h in 1e-5f64..1e-2,
+    ) {
+        let p = switched_wheels();
+        let mut x = WheelsState::zeros();
+        for i in 0..3 {
+            x[state::POSE + i] = q[i];
+            x[state::VELOCITY + i] = v[i];
+            x[state::WHEEL_ANGLE + i] = phi[i];
+        }
+        let mode = WheelsMode::from(ContactMode(bits));
+        let u = Vector3::from(u);
+        let fast = p.rk4_held(0.0, &x, mode, &u, h);
+        let mut f = |t: f64, xx: &WheelsState| p.derivative(t, xx, mode, &u);
+        let reference = rk4_step(&mut f, 0.0, &x, h);
+        for i in 0..18 {
+            let scale = x[i].abs().max(reference[i].abs()).max(1.0);
+            prop_assert!(
+                (fast[i] - reference[i]).abs() <= 1e-14 * scale,
+                "component {}: {} vs {}", i, fast[i], reference[i]
+            );
+        }
+        prop_assert_eq!(fast.fixed_rows::<9>(9).into_owned(), x.fixed_rows::<9>(9).into_owned());
+    }
+}
+
+/// With an option that moves the other components (armature inductance: the currents), the
+/// step is the general one, bit for bit.
+#[test]
+fn the_wheels_step_with_inductance_is_the_general_step() {
+    let model = Model::new(RobotParams::<f64>::paper()).expect("paper robot");
+    let p = WheelsPlant::new(
+        model,
+        Contact::Average,
+        WheelsOptions {
+            armature_inductance: Some(1e-3),
+            ..WheelsOptions::default()
+        },
+    );
+    let x = p.initial_state(&Vector3::new(0.8, 0.0, 0.1), &Vector3::new(0.1, -0.2, 0.3));
+    let mode = p.mode(&x);
+    let u = Vector3::new(5.0, -3.0, 2.0);
+    let fast = p.rk4_held(0.0, &x, mode, &u, 1e-4);
+    let mut f = |t: f64, xx: &WheelsState| p.derivative(t, xx, mode, &u);
+    assert_eq!(fast, rk4_step(&mut f, 0.0, &x, 1e-4));
+    assert!(
+        fast[state::CURRENT] != x[state::CURRENT],
+        "the current moved"
+    );
+}
+
+/// The contact rule of the contract, `floor((phi_i + phase_i) / switch_angle)` odd = outer,
+/// against `f64::floor` and `rem_euclid` at the edges: integers, either side of them, -0, the
+/// largest odd doubles, beyond 2^63, NaN and the infinities (on neither: inner).
+#[test]
+fn the_contact_rule_is_the_parity_of_the_floor() {
+    let model = Model::new(RobotParams::<f64>::paper()).expect("paper robot");
+    let p = WheelsPlant::new(
+        model,
+        Contact::Switched {
+            inner: 0.147,
+            outer: 0.236,
+            switch_angle: 1.0,
+            phase: [0.0, 0.0, 0.0],
+        },
+        WheelsOptions::default(),
+    );
+    let two53 = 9_007_199_254_740_992.0f64;
+    let values = [
+        0.0,
+        -0.0,
+        0.5,
+        1.0,
+        1.0 - f64::EPSILON,
+        -0.5,
+        -1.0,
+        -1.0 - 2.0 * f64::EPSILON,
+        -2.5,
+        4.0 - 2.0 * f64::EPSILON,
+        1e15 + 1.0,
+        two53 - 1.0,
+        -(two53 - 1.0),
+        two53,
+        9.3e18,
+        -9.3e18,
+        f64::MAX,
+        f64::NAN,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+    ];
+    for s in values {
+        let mut x = WheelsState::zeros();
+        x[state::WHEEL_ANGLE] = s;
+        let k = s.floor();
+        let expected = k.is_finite() && k.rem_euclid(2.0) == 1.0;
+        assert_eq!(p.contact_mode(&x).outer(0), expected, "phi = {s:e}");
+    }
 }
