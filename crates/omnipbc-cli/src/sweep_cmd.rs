@@ -172,7 +172,10 @@ pub fn sweep(a: SweepCli) -> Result<(), Failure> {
         seed: a.seed,
         seed_key: a.seed_key,
     };
-    let prep = Prepared::new(spec).map_err(failure)?;
+    // Every run's scenario is validated before the first run, on the sweep's threads.
+    let prep = sweep::with_threads(a.threads, || Prepared::new(spec))
+        .and_then(|p| p)
+        .map_err(failure)?;
     let claim = crate::outdir::OutDir::claim(
         &a.out,
         a.force,

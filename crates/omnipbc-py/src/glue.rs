@@ -377,7 +377,7 @@ static LAST_PREPARED: PreparedCache = Mutex::new(None);
 /// The sweep of `spec_json` (a [`SweepSpec`] as JSON), prepared (every run's scenario
 /// validated) once per process for consecutive calls with the same spec: a Dask worker
 /// running several chunks of one sweep validates its runs once, not once per chunk.
-pub fn prepared(spec_json: &str) -> Result<Arc<Prepared>, SweepError> {
+pub fn prepared(spec_json: &str, threads: Option<usize>) -> Result<Arc<Prepared>, SweepError> {
     let mut last = LAST_PREPARED.lock().unwrap_or_else(|p| p.into_inner());
     if let Some((json, prep)) = last.as_ref() {
         if json == spec_json {
@@ -388,7 +388,8 @@ pub fn prepared(spec_json: &str) -> Result<Arc<Prepared>, SweepError> {
         context: "the sweep's spec".into(),
         message: format!("found text that is not a sweep spec ({e}), expected the JSON of one"),
     })?;
-    let prep = Arc::new(Prepared::new(spec)?);
+    // Validated on the threads the runs will have.
+    let prep = Arc::new(sweep::with_threads(threads, || Prepared::new(spec))??);
     *last = Some((spec_json.to_string(), Arc::clone(&prep)));
     Ok(prep)
 }
@@ -548,14 +549,14 @@ mod tests {
         )
         .expect("valid");
         let json = serde_json::to_string(&prep.spec).expect("json");
-        let a = prepared(&json).expect("valid");
-        let b = prepared(&json).expect("valid");
+        let a = prepared(&json, None).expect("valid");
+        let b = prepared(&json, Some(1)).expect("valid");
         assert!(Arc::ptr_eq(&a, &b));
         assert_eq!(
             sweep_rows(&a, 0, 3, Some(1)).expect("runs"),
             sweep_rows(&prep, 0, 3, Some(1)).expect("runs")
         );
-        assert!(prepared("{}").is_err());
+        assert!(prepared("{}", None).is_err());
     }
 
     #[test]

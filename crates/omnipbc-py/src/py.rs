@@ -270,7 +270,7 @@ fn sweep_rows(
         }
         py.detach(|| {
             glue::guard(|| {
-                let prep = glue::prepared(&spec_json)?;
+                let prep = glue::prepared(&spec_json, threads)?;
                 glue::sweep_rows(&prep, start, stop, threads)
             })
         })

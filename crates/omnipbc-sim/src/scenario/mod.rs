@@ -566,6 +566,27 @@ impl Scenario {
         file: &str,
         dir: Option<&std::path::Path>,
     ) -> Result<(Scenario, Vec<Warning>), ScenarioError> {
+        Scenario::parse_with(text, file, dir, true)
+    }
+
+    /// [`Scenario::parse_in`] without the whole-run checks ([`checks::check`]: the reference
+    /// sampled over the run, the feedforward it needs, the plausibility warnings), for a text
+    /// that has passed them already: a sweep validates every run's scenario before the
+    /// first run and builds it again for the run (the same text, so the same outcome).
+    pub(crate) fn parse_in_checked_before(
+        text: &str,
+        file: &str,
+        dir: Option<&std::path::Path>,
+    ) -> Result<Scenario, ScenarioError> {
+        Scenario::parse_with(text, file, dir, false).map(|(s, _)| s)
+    }
+
+    fn parse_with(
+        text: &str,
+        file: &str,
+        dir: Option<&std::path::Path>,
+        run_checks: bool,
+    ) -> Result<(Scenario, Vec<Warning>), ScenarioError> {
         let de = toml::Deserializer::new(text);
         let raw: RawScenario = serde_path_to_error::deserialize(de).map_err(|e| {
             let path = e.path().to_string();
@@ -580,7 +601,7 @@ impl Scenario {
             serde_error(file, &path, inner.message(), &place)
         })?;
         let ctx = Ctx { file, dir };
-        validate(raw, &ctx)
+        validate(raw, &ctx, run_checks)
     }
 }
 
@@ -813,7 +834,11 @@ fn rekey_true(e: ScenarioError) -> ScenarioError {
     }
 }
 
-fn validate(raw: RawScenario, ctx: &Ctx<'_>) -> Result<(Scenario, Vec<Warning>), ScenarioError> {
+fn validate(
+    raw: RawScenario,
+    ctx: &Ctx<'_>,
+    run_checks: bool,
+) -> Result<(Scenario, Vec<Warning>), ScenarioError> {
     let mut warnings = Vec::new();
     if raw.name.trim().is_empty() {
         return Err(ctx.invalid("name", "an empty string", "a non-empty name"));
@@ -907,7 +932,10 @@ fn validate(raw: RawScenario, ctx: &Ctx<'_>) -> Result<(Scenario, Vec<Warning>),
         model: nominal,
         plant_model,
     };
-    warnings
-        .extend(checks::check(&scenario).map_err(|i| ctx.invalid(&i.key, i.found, i.expected))?);
+    if run_checks {
+        warnings.extend(
+            checks::check(&scenario).map_err(|i| ctx.invalid(&i.key, i.found, i.expected))?,
+        );
+    }
     Ok((scenario, warnings))
 }

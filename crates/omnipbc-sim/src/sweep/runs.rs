@@ -6,6 +6,7 @@ use super::spec::{metric_fields, run_seed, SweepSpec};
 use super::SweepError;
 use crate::report;
 use crate::scenario::Scenario;
+use rayon::prelude::*;
 
 /// A spec with its base scenario parsed and every run's scenario validated.
 pub struct Prepared {
@@ -17,7 +18,10 @@ pub struct Prepared {
 }
 
 impl Prepared {
-    /// Validates the spec and every run's scenario (an error names the run and its values).
+    /// Validates the spec and every run's scenario (an error names the run and its values:
+    /// the first failing run in run order). The runs are validated in parallel on the
+    /// current rayon pool: call it inside [`super::with_threads`] to keep it to a sweep's
+    /// thread count.
     pub fn new(spec: SweepSpec) -> Result<Prepared, SweepError> {
         spec.check()?;
         let base: toml::Value = toml::from_str(&spec.base).map_err(|e| SweepError::Key {
@@ -26,10 +30,13 @@ impl Prepared {
         })?;
         let points = spec.flat_points();
         let p = Prepared { spec, base, points };
-        for i in 0..p.spec.total_runs() {
-            p.scenario(i)?;
+        let first_error = (0..p.spec.total_runs())
+            .into_par_iter()
+            .find_map_first(|i| p.scenario(i).err());
+        match first_error {
+            Some(e) => Err(e),
+            None => Ok(p),
         }
-        Ok(p)
     }
 
     /// Run `i`'s values, one per axis.
@@ -38,8 +45,14 @@ impl Prepared {
         &self.points[i * d..(i + 1) * d]
     }
 
-    /// The scenario of run `i`.
+    /// The scenario of run `i`, validated.
     pub fn scenario(&self, i: usize) -> Result<Scenario, SweepError> {
+        self.build(i, true)
+    }
+
+    /// The scenario of run `i`; `run_checks` false leaves out the whole-run checks, which
+    /// [`Prepared::new`] has run on the same text.
+    fn build(&self, i: usize, run_checks: bool) -> Result<Scenario, SweepError> {
         let mut v = self.base.clone();
         let vals = self.point(i);
         let context = || {
@@ -73,14 +86,18 @@ impl Prepared {
         })?;
         // A `file` trajectory's path is relative to the base scenario's file.
         let dir = std::path::Path::new(&self.spec.file).parent();
-        Scenario::parse_in(&text, &context(), dir)
-            .map(|(s, _)| s)
-            .map_err(|source| SweepError::Scenario { source })
+        let parsed = if run_checks {
+            Scenario::parse_in(&text, &context(), dir).map(|(s, _)| s)
+        } else {
+            Scenario::parse_in_checked_before(&text, &context(), dir)
+        };
+        parsed.map_err(|source| SweepError::Scenario { source })
     }
 
     /// Simulates run `i` and formats its CSV row.
     pub fn run_row(&self, i: usize) -> Result<String, SweepError> {
-        let s = self.scenario(i)?;
+        // `new` validated run i's scenario, checks included.
+        let s = self.build(i, false)?;
         let run = report::run(&s);
         let mut f: Vec<String> = vec![i.to_string(), run_seed(self.spec.seed, i).to_string()];
         f.extend(self.point(i).iter().map(|x| x.to_string()));
