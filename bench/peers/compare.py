@@ -234,6 +234,84 @@ def meets_claim(ratio: float, claim: float) -> bool:
     return math.isfinite(ratio) and ratio >= claim
 
 
+# Equal accuracy (the performance issue's definition): the timed run's headline metrics within
+# 1e-6 relative of the same run at a step ten times finer.
+EQUAL_ACCURACY_REL = 1e-6
+# Candidate RK4 steps for the timed runs: sample_time / n, coarsest first, so that every
+# sample instant stays a step boundary.
+STEP_DIVISORS = (1, 2, 4, 5, 10)
+
+
+def with_step(text: str, step: float, file: str = "scenario") -> str:
+    """The scenario text with its `[plant]` table's `step = ...` line set to `step`.
+
+    Raises ValueError when the `[plant]` table has no such line (a dopri5 scenario, or a step
+    written another way), naming the file.
+    """
+    lines = text.splitlines(keepends=True)
+    table = None
+    hits = 0
+    for i, line in enumerate(lines):
+        bare = line.split("#", 1)[0].strip()
+        if bare.startswith("["):
+            table = bare.strip("[] ")
+        elif table == "plant" and bare.split("=", 1)[0].strip() == "step" and "=" in bare:
+            lines[i] = f"step = {step!r}\n"
+            hits += 1
+    if hits != 1:
+        raise ValueError(f"{file}: found {hits} `step = ...` lines in [plant], expected 1")
+    return "".join(lines)
+
+
+def headline_differences(a: dict, b: dict) -> dict:
+    """The relative differences of the headline metrics (top level) of two metrics.json."""
+    return {k: relative_difference(a[k], b[k]) for k in HEADLINE_KEYS}
+
+
+def choose_step(binary: str, file: str, sc: scn.Scenario, work: Path) -> dict:
+    """The coarsest RK4 step sample_time / n (n in STEP_DIVISORS) at equal accuracy.
+
+    For each candidate, coarsest first, `omnipbc run` at the step h and at h / 10; the first h
+    whose headline metrics agree with those at h / 10 within EQUAL_ACCURACY_REL is chosen.
+    The file's own step is the fallback (then `equal_accuracy` is false). Returns the chosen
+    step, its scenario file, its metrics, and every candidate tried with its differences.
+    """
+    text = Path(file).read_text()
+    tried = []
+
+    def metrics_at(step: float, tag: str) -> tuple[Path, dict]:
+        path = work / f"{sc.name}-step-{tag}.toml"
+        path.write_text(with_step(text, step, file))
+        out = work / f"{sc.name}-step-{tag}-out"
+        _timed_process([binary, "run", str(path), "--no-plots", "--out", str(out)])
+        return path, json.loads((out / "metrics.json").read_text())
+
+    for n in STEP_DIVISORS:
+        h = sc.sample_time / n
+        if h < sc.step * (1.0 - 1e-9):
+            break
+        path, coarse = metrics_at(h, f"{n}")
+        _, fine = metrics_at(h / 10.0, f"{n}-fine")
+        diffs = headline_differences(coarse, fine)
+        ok = all(d <= EQUAL_ACCURACY_REL for d in diffs.values())
+        tried.append({"step_s": h, "fine_step_s": h / 10.0, "rel_diff": diffs, "ok": ok})
+        if ok:
+            return {
+                "step_s": h,
+                "file": str(path),
+                "metrics": coarse,
+                "equal_accuracy": True,
+                "tried": tried,
+            }
+    return {
+        "step_s": sc.step,
+        "file": file,
+        "metrics": None,
+        "equal_accuracy": False,
+        "tried": tried,
+    }
+
+
 def _timed_process(cmd: list[str]) -> tuple[float, float]:
     """Runs cmd; returns (wall s, CPU s of the child: user + system). Raises on failure."""
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
@@ -247,12 +325,17 @@ def _timed_process(cmd: list[str]) -> tuple[float, float]:
     return wall, cpu
 
 
-def time_omnipbc(binary: str, file: str, sc: scn.Scenario, args, work: Path) -> dict:
+def time_omnipbc(
+    binary: str, file: str, sc: scn.Scenario, args, work: Path, timed: dict | None = None
+) -> dict:
     """Times `omnipbc sweep` (identical runs, one thread, no plots) and `omnipbc run`.
 
-    Returns the timings and the metrics.json of one run. The sweep's rows must all equal that
-    run's metrics (the runs are identical), else RuntimeError.
+    The sweep runs `timed["file"]` (the scenario at the step chosen for equal accuracy, see
+    choose_step), or `file` itself without `timed`; `omnipbc run` always runs `file` as it
+    is. Returns the timings and the metrics.json of that run. The sweep's rows must all
+    equal the metrics of its scenario (the runs are identical), else RuntimeError.
     """
+    sweep_file = timed["file"] if timed and timed["equal_accuracy"] else file
     kp0 = sc.kp[0]
     sweep_walls, sweep_cpus = [], []
     for i in range(args.repeat):
@@ -261,7 +344,7 @@ def time_omnipbc(binary: str, file: str, sc: scn.Scenario, args, work: Path) -> 
             [
                 binary,
                 "sweep",
-                file,
+                sweep_file,
                 "--set",
                 f"controller.kp[0]={kp0!r}..{kp0!r}:{args.sweep_runs}",
                 "--threads",
@@ -280,16 +363,19 @@ def time_omnipbc(binary: str, file: str, sc: scn.Scenario, args, work: Path) -> 
         run_walls.append(wall)
         run_cpus.append(cpu)
     metrics = json.loads((work / f"{sc.name}-run-0" / "metrics.json").read_text())
+    swept = timed["metrics"] if sweep_file != file else metrics
     results = (work / f"{sc.name}-sweep-0" / "results.csv").read_text().splitlines()
     header = results[0].split(",")
     col = header.index("max_translation_error_m")
     values = {float(line.split(",")[col]) for line in results[1:]}
-    if len(results) - 1 != args.sweep_runs or values != {metrics["max_translation_error_m"]}:
+    if len(results) - 1 != args.sweep_runs or values != {swept["max_translation_error_m"]}:
         raise RuntimeError(
-            f"{file}: the sweep's {len(results) - 1} rows do not all hold the run's "
-            f"max_translation_error_m {metrics['max_translation_error_m']!r}: {sorted(values)}"
+            f"{sweep_file}: the sweep's {len(results) - 1} rows do not all hold the run's "
+            f"max_translation_error_m {swept['max_translation_error_m']!r}: {sorted(values)}"
         )
     return {
+        "sweep_step_s": timed["step_s"] if sweep_file != file else sc.step,
+        "sweep_metrics": swept,
         "sweep_runs": args.sweep_runs,
         "sweep_per_run_s": statistics.median(sweep_walls),
         "sweep_per_run_all_s": sweep_walls,
@@ -336,23 +422,31 @@ def _fmt_time(s: float) -> str:
 def table(report: dict) -> str:
     """The report as a Markdown table (one row per peer)."""
     lines = [
-        "| scenario | peer | omnipbc per run (sweep) | omnipbc `run` process | peer | ratio "
-        "(CPU ratio) | claim | rel. diff max_translation / max_heading | worst rel. diff "
-        "(metrics >= 1e-6) | "
-        "agree |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+        "| scenario | peer | omnipbc step timed (rel. diff to step / 10) | omnipbc per run "
+        "(sweep) | omnipbc `run` process | peer | ratio (CPU ratio) | claim | rel. diff "
+        "max_translation / max_heading: at the file's step; at the timed step | worst rel. diff "
+        "(metrics >= 1e-6) | agree |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for case in report["cases"]:
         o = case["omnipbc"]
+        choice = case.get("step_choice")
+        step = f"{o['sweep_step_s'] * 1e3:g} ms"
+        if choice and choice["tried"]:
+            last = choice["tried"][-1]
+            d = last["rel_diff"]
+            step += f" ({d[HEADLINE_KEYS[0]]:.1e} / {d[HEADLINE_KEYS[1]]:.1e})"
         for p in case["peers"]:
             rel = {r["metric"]: r.get("rel_diff") for r in p["agreement"]["rows"]}
+            timed = p["timed_step_rel_diff"]
             worst = worst_relative_difference(p["agreement"]["rows"])
             claim = f">= {p['claim']:g}x ({'met' if p['meets_claim'] else 'NOT met'})"
             lines.append(
-                f"| {case['scenario']} | {p['peer']} | {_fmt_time(o['sweep_per_run_s'])} | "
+                f"| {case['scenario']} | {p['peer']} | {step} | {_fmt_time(o['sweep_per_run_s'])} | "
                 f"{_fmt_time(o['run_process_s'])} | {_fmt_time(p['time_s'])} | "
                 f"{p['ratio']:.0f}x ({p['cpu_ratio']:.0f}x) | {claim} | "
-                f"{rel[HEADLINE_KEYS[0]]:.1e} / {rel[HEADLINE_KEYS[1]]:.1e} | {worst:.1e} | "
+                f"{rel[HEADLINE_KEYS[0]]:.1e} / {rel[HEADLINE_KEYS[1]]:.1e}; "
+                f"{timed[HEADLINE_KEYS[0]]:.1e} / {timed[HEADLINE_KEYS[1]]:.1e} | {worst:.1e} | "
                 f"{'yes' if p['agreement']['agree'] else 'NO'} |"
             )
     return "\n".join(lines)
@@ -372,6 +466,14 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
         help="CI: 1 repeat, 4 sweep runs, 1 process run (still checks agreement)",
     )
     ap.add_argument("--json", metavar="FILE", help="also write the report as JSON to FILE")
+    ap.add_argument(
+        "--step",
+        choices=("auto", "file"),
+        default="auto",
+        help="the RK4 step of the timed sweeps: auto, the coarsest sample_time / n at equal "
+        "accuracy (headline metrics within 1e-6 of a ten times finer step); file, the "
+        "scenario's own (auto)",
+    )
     ap.add_argument(
         "--scenario",
         action="append",
@@ -417,11 +519,20 @@ def main(argv: list[str]) -> int:
                 return 2
             print(f"== {case.file}: omnipbc", file=sys.stderr)
             try:
-                o = time_omnipbc(args.omnipbc, file, sc, args, Path(tmp))
+                timed = None
+                if args.step == "auto":
+                    timed = choose_step(args.omnipbc, file, sc, Path(tmp))
+                o = time_omnipbc(args.omnipbc, file, sc, args, Path(tmp), timed)
             except (RuntimeError, OSError, ValueError, KeyError) as err:
                 print(f"compare.py: omnipbc on {case.file}: {err}", file=sys.stderr)
                 return 1
-            entry = {"scenario": sc.name, "file": case.file, "omnipbc": o, "peers": []}
+            entry = {
+                "scenario": sc.name,
+                "file": case.file,
+                "omnipbc": o,
+                "step_choice": timed,
+                "peers": [],
+            }
             for peer in case.peers:
                 print(f"== {case.file}: {peer.name}", file=sys.stderr)
                 try:
@@ -430,6 +541,17 @@ def main(argv: list[str]) -> int:
                     print(f"compare.py: {peer.name} on {case.file}: {err}", file=sys.stderr)
                     return 1
                 agreement = compare_metrics(o["metrics"], p["metrics"], peer.tolerance)
+                # Equal accuracy of the timed runs: against an accurate peer, the headline
+                # metrics of the swept scenario (its chosen step) within EQUAL_ACCURACY_REL.
+                timed_diff = headline_differences(o["sweep_metrics"], p["metrics"])
+                if peer.tolerance is ACCURATE:
+                    for key, d in timed_diff.items():
+                        if d > EQUAL_ACCURACY_REL:
+                            agreement["agree"] = False
+                            agreement["problems"].append(
+                                f"{key} at the timed step {o['sweep_step_s']!r} s: relative "
+                                f"difference {d:.2e} > {EQUAL_ACCURACY_REL:g} (equal accuracy)"
+                            )
                 ratio = p["time_s"] / o["sweep_per_run_s"]
                 entry["peers"].append(
                     {
@@ -450,6 +572,7 @@ def main(argv: list[str]) -> int:
                             "why": peer.tolerance.why,
                         },
                         "agreement": agreement,
+                        "timed_step_rel_diff": timed_diff,
                         "worst_rel_diff": worst_relative_difference(agreement["rows"]),
                         "metrics": p["metrics"],
                     }
