@@ -320,6 +320,65 @@ class CompareEndToEndTest(unittest.TestCase):
         self.assertEqual([p["agreement"]["agree"] for p in peers], [False, False])
 
 
+# A stand-in whose metrics move with the step as a fourth-order method's would:
+# metric = 1 + K h^4, with K from $FAKE_K.
+FAKE_STEPPED = """#!{python}
+import json, os, pathlib, sys, tomllib
+args = sys.argv[1:]
+out = pathlib.Path(args[args.index("--out") + 1])
+out.mkdir(parents=True)
+step = tomllib.loads(pathlib.Path(args[1]).read_text())["plant"]["step"]
+value = 1.0 + float(os.environ["FAKE_K"]) * step**4
+metrics = {{"max_translation_error_m": value, "max_heading_error_rad": value}}
+(out / "metrics.json").write_text(json.dumps(metrics))
+"""
+
+
+class StepChoiceTest(unittest.TestCase):
+    """The timed step: the coarsest sample_time / n within 1e-6 of a ten times finer step."""
+
+    def setUp(self):
+        self.dir = tempfile.TemporaryDirectory(prefix="omnipbc-peers-step-")
+        self.work = Path(self.dir.name)
+        self.binary = self.work / "omnipbc"
+        self.binary.write_text(FAKE_STEPPED.format(python=sys.executable))
+        self.binary.chmod(0o755)
+        self.sc = scn.load(str(NOMINAL))
+
+    def tearDown(self):
+        self.dir.cleanup()
+
+    def choose(self, k: float) -> dict:
+        os.environ["FAKE_K"] = repr(k)
+        try:
+            return compare.choose_step(str(self.binary), str(NOMINAL), self.sc, self.work)
+        finally:
+            del os.environ["FAKE_K"]
+
+    def test_with_step_sets_the_plant_step_only(self):
+        text = "[controller]\nstep = 3\n[plant]\nmodel = 'nominal'\nstep = 0.001  # s\n"
+        out = compare.with_step(text, 0.0025)
+        self.assertIn("[controller]\nstep = 3\n", out)
+        self.assertIn("[plant]\nmodel = 'nominal'\nstep = 0.0025\n", out)
+        with self.assertRaises(ValueError) as err:
+            compare.with_step("[plant]\nintegrator = 'dopri5'\n", 0.001, "f.toml")
+        self.assertIn("f.toml", str(err.exception))
+
+    def test_the_coarsest_step_within_the_accuracy_is_chosen(self):
+        # h = 10 ms: (1 - 1e-4) K h^4 = 1e-8 K; 5 ms: 6.2e-10 K. With K = 1e3 the first is
+        # 1e-5 (too far), the second 6.2e-7 (within 1e-6).
+        choice = self.choose(1e3)
+        self.assertTrue(choice["equal_accuracy"])
+        self.assertEqual(choice["step_s"], 0.005)
+        self.assertEqual([t["ok"] for t in choice["tried"]], [False, True])
+
+    def test_no_step_within_the_accuracy_falls_back_to_the_files(self):
+        choice = self.choose(1e12)
+        self.assertFalse(choice["equal_accuracy"])
+        self.assertEqual(choice["step_s"], self.sc.step)
+        self.assertEqual(len(choice["tried"]), 5)
+
+
 class ClaimTest(unittest.TestCase):
     def test_meets_claim(self):
         self.assertTrue(compare.meets_claim(300.0, 300.0))

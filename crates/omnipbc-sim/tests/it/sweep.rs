@@ -183,3 +183,26 @@ fn resume_threads_and_shards_agree() {
     assert!(merge(&shards[..2], &tmp.join("bad")).is_err());
     let _ = fs::remove_dir_all(&tmp);
 }
+
+/// The runs are validated in parallel, and the error is still the first failing run's in run
+/// order: on a grid of durations from 0.5 s to 8e9 s (runs 1 to 8 make more rows than the
+/// size limit), on 2 threads, it names run 1 whichever thread saw a failure first.
+#[test]
+fn the_first_invalid_run_in_run_order_is_reported() {
+    let mut spec = lhs(1);
+    spec.sampling = Sampling::Grid;
+    spec.axes = vec![Axis {
+        key: "duration".into(),
+        lo: 0.5,
+        hi: 8e9,
+        points: 9,
+    }];
+    for _ in 0..5 {
+        let e = with_threads(Some(2), || Prepared::new(spec.clone()))
+            .expect("a pool")
+            .err()
+            .expect("rejected")
+            .to_string();
+        assert!(e.contains("(sweep run 1: duration = 1000000000."), "{e}");
+    }
+}
