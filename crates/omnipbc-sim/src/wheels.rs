@@ -673,6 +673,47 @@ impl WheelsPlant {
     }
 }
 
+impl WheelsPlant {
+    /// True without the optional physics and with no wheel held at a transition: then only
+    /// the pose, the velocity and the wheel angles move, and the derivative is
+    /// [`Self::plain_derivative`].
+    fn is_plain(&self, mode: WheelsMode) -> bool {
+        let o = &self.options;
+        o.armature_inductance.is_none()
+            && o.backlash.is_none()
+            && o.friction.is_none()
+            && o.disturbance.is_none()
+            && !mode.pinned.iter().any(|p| *p)
+    }
+
+    /// `q''` and `phi'` of a plain mode (see [`Self::is_plain`]) with contact index `k`, at
+    /// world velocity `qd` and heading `(sin, cos)` `sc`: `derivative` and
+    /// `body_acceleration` with every option off, the same operations in the same order.
+    #[inline]
+    fn plain_derivative(
+        &self,
+        k: usize,
+        (s, c): (f64, f64),
+        qd: &Vector3<f64>,
+        u: &Vector3<f64>,
+    ) -> (Vector3<f64>, Vector3<f64>) {
+        let a = &self.a[k];
+        let mass = self.model.params().mass();
+        let w = qd.z;
+        let vb = Vector3::new(c * qd.x + s * qd.y, -s * qd.x + c * qd.y, w);
+        let v = a.transpose() * vb; // rim speeds
+        let f = u * self.model.beta2() - v * self.model.beta1();
+        let coriolis = Vector3::new(-mass * w * vb.y, mass * w * vb.x, 0.0);
+        let vb_dot = self.mass_inv[k] * (a * f - coriolis);
+        let qdd = Vector3::new(
+            c * vb_dot.x - s * vb_dot.y - w * qd.y,
+            s * vb_dot.x + c * vb_dot.y + w * qd.x,
+            vb_dot.z,
+        );
+        (qdd, v / self.model.params().wheel_radius())
+    }
+}
+
 /// Whether `floor(s)` is odd; false for NaN and the infinities. Below `2^63` in magnitude by
 /// the truncating conversion to `i64` (exact for every double there), corrected by one below
 /// a negative non-integer; every larger double is an even integer. This avoids the two calls
@@ -882,39 +923,15 @@ impl Plant for WheelsPlant {
         u: &Vector3<f64>,
         h: f64,
     ) -> WheelsState {
-        let o = &self.options;
-        let plain = o.armature_inductance.is_none()
-            && o.backlash.is_none()
-            && o.friction.is_none()
-            && o.disturbance.is_none()
-            && !mode.pinned.iter().any(|p| *p);
-        if !plain {
+        if !self.is_plain(mode) {
             return rk4_step(&mut |tt, xx| self.derivative(tt, xx, mode, u), t, x, h);
         }
         let k = mode.contact.0 as usize & 7;
-        let a = &self.a[k];
-        let a_t = a.transpose();
-        let m_inv = &self.mass_inv[k];
-        let mass = self.model.params().mass();
-        let r = self.model.params().wheel_radius();
-        let (beta1, beta2) = (self.model.beta1(), self.model.beta2());
         let (s0, c0) = x[THETA].sin_cos();
-        // The derivative (as in `derivative` and `body_acceleration`) at a stage with world
-        // velocity `qd` and heading theta_0 + delta: q'' and phi'.
+        // At a stage with world velocity `qd` and heading theta_0 + delta: q'' and phi'.
         let stage = |qd: &Vector3<f64>, delta: f64| -> (Vector3<f64>, Vector3<f64>) {
             let (s, c) = stage_sin_cos(s0, c0, delta);
-            let w = qd.z;
-            let vb = Vector3::new(c * qd.x + s * qd.y, -s * qd.x + c * qd.y, w);
-            let v = a_t * vb; // rim speeds
-            let f = u * beta2 - v * beta1;
-            let coriolis = Vector3::new(-mass * w * vb.y, mass * w * vb.x, 0.0);
-            let vb_dot = m_inv * (a * f - coriolis);
-            let qdd = Vector3::new(
-                c * vb_dot.x - s * vb_dot.y - w * qd.y,
-                s * vb_dot.x + c * vb_dot.y + w * qd.x,
-                vb_dot.z,
-            );
-            (qdd, v / r)
+            self.plain_derivative(k, (s, c), qd, u)
         };
         let v1 = Vector3::new(x[VELOCITY], x[VELOCITY + 1], x[THETA_DOT]);
         let (a1, p1) = stage(&v1, 0.0);
@@ -951,6 +968,11 @@ impl Plant for WheelsPlant {
         mode: WheelsMode,
         u: &Vector3<f64>,
     ) -> Vector3<f64> {
+        if self.is_plain(mode) {
+            let qd = Vector3::new(x[VELOCITY], x[VELOCITY + 1], x[THETA_DOT]);
+            let k = mode.contact.0 as usize & 7;
+            return self.plain_derivative(k, x[THETA].sin_cos(), &qd, u).0;
+        }
         self.derivative(t, x, mode, u)
             .fixed_rows::<3>(VELOCITY)
             .into_owned()

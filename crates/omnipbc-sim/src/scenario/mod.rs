@@ -566,27 +566,6 @@ impl Scenario {
         file: &str,
         dir: Option<&std::path::Path>,
     ) -> Result<(Scenario, Vec<Warning>), ScenarioError> {
-        Scenario::parse_with(text, file, dir, true)
-    }
-
-    /// [`Scenario::parse_in`] without the whole-run checks ([`checks::check`]: the reference
-    /// sampled over the run, the feedforward it needs, the plausibility warnings), for a text
-    /// that has passed them already: a sweep validates every run's scenario before the
-    /// first run and builds it again for the run (the same text, so the same outcome).
-    pub(crate) fn parse_in_checked_before(
-        text: &str,
-        file: &str,
-        dir: Option<&std::path::Path>,
-    ) -> Result<Scenario, ScenarioError> {
-        Scenario::parse_with(text, file, dir, false).map(|(s, _)| s)
-    }
-
-    fn parse_with(
-        text: &str,
-        file: &str,
-        dir: Option<&std::path::Path>,
-        run_checks: bool,
-    ) -> Result<(Scenario, Vec<Warning>), ScenarioError> {
         let de = toml::Deserializer::new(text);
         let raw: RawScenario = serde_path_to_error::deserialize(de).map_err(|e| {
             let path = e.path().to_string();
@@ -600,8 +579,27 @@ impl Scenario {
                 .unwrap_or_default();
             serde_error(file, &path, inner.message(), &place)
         })?;
-        let ctx = Ctx { file, dir };
-        validate(raw, &ctx, run_checks)
+        validate(raw, &Ctx { file, dir }, true)
+    }
+
+    /// A scenario from an already parsed TOML document (a sweep's base with a run's keys
+    /// set), validated as [`Scenario::parse_in`] validates text; errors name `file` and the
+    /// key, without a line (the document has no text of its own). `run_checks` false leaves
+    /// out the whole-run checks ([`checks::check`]: the reference sampled over the run, the
+    /// feedforward it needs, the plausibility warnings), for a document that has passed them
+    /// already: a sweep validates every run's scenario before the first run and builds it
+    /// again for the run (the same document, so the same outcome).
+    pub(crate) fn from_document(
+        doc: toml::Value,
+        file: &str,
+        dir: Option<&std::path::Path>,
+        run_checks: bool,
+    ) -> Result<(Scenario, Vec<Warning>), ScenarioError> {
+        let raw: RawScenario = serde_path_to_error::deserialize(doc).map_err(|e| {
+            let path = e.path().to_string();
+            serde_error(file, &path, e.into_inner().message(), "")
+        })?;
+        validate(raw, &Ctx { file, dir }, run_checks)
     }
 }
 

@@ -80,18 +80,11 @@ impl Prepared {
             })?;
             set_seed(&mut v, k, seed);
         }
-        let text = toml::to_string(&v).map_err(|e| SweepError::Key {
-            context: context(),
-            message: format!("cannot write TOML: {e}"),
-        })?;
         // A `file` trajectory's path is relative to the base scenario's file.
         let dir = std::path::Path::new(&self.spec.file).parent();
-        let parsed = if run_checks {
-            Scenario::parse_in(&text, &context(), dir).map(|(s, _)| s)
-        } else {
-            Scenario::parse_in_checked_before(&text, &context(), dir)
-        };
-        parsed.map_err(|source| SweepError::Scenario { source })
+        Scenario::from_document(v, &context(), dir, run_checks)
+            .map(|(s, _)| s)
+            .map_err(|source| SweepError::Scenario { source })
     }
 
     /// Simulates run `i` and formats its CSV row.

@@ -111,6 +111,13 @@ proptest! {
             );
         }
         prop_assert_eq!(fast.fixed_rows::<9>(9).into_owned(), x.fixed_rows::<9>(9).into_owned());
+        // Its acceleration is the derivative's q'' rows.
+        let acc = p.acceleration(0.0, &x, mode, &u);
+        let dx = p.derivative(0.0, &x, mode, &u);
+        for i in 0..3 {
+            let d = dx[state::VELOCITY + i];
+            prop_assert!((acc[i] - d).abs() <= 1e-14 * d.abs().max(1.0), "q''[{}]", i);
+        }
     }
 }
 
