@@ -31,6 +31,22 @@ pub trait Plant {
     ) -> Self::Mode {
         self.mode(x)
     }
+    /// For locating an event faster than by bisection: a function of the state that is
+    /// continuous through the mode change between `lo` (in mode `mode`) and `hi` (where
+    /// [`Plant::next_mode`] differs), negative on `lo`'s side and zero where the change
+    /// happens, evaluated at `x` (a state of the same step between the two). `None` (the
+    /// default) when the plant has no such function for this change: the simulator bisects.
+    /// The simulator decides every bracket by the mode alone, so a residual only guides
+    /// where it looks, and a poor one costs steps, never the instant's accuracy.
+    fn event_residual(
+        &self,
+        _lo: &Self::State,
+        _hi: &Self::State,
+        _mode: Self::Mode,
+        _x: &Self::State,
+    ) -> Option<f64> {
+        None
+    }
     /// `x' = f(t, x, mode, u)`, `u` the voltages at the motor terminals.
     fn derivative(
         &self,

@@ -353,6 +353,9 @@ pub const MAX_EVENTS_PER_INTERVAL: usize = 10_000;
 /// Event location tolerance, s.
 pub const EVENT_TOLERANCE: f64 = 1e-12;
 
+/// Event location: at most this many Illinois guesses per event before midpoints only.
+const ILLINOIS_TRIALS: usize = 24;
+
 struct Integrate<'a, P: Plant> {
     plant: &'a P,
     stepper: Stepper,
@@ -482,18 +485,49 @@ impl<P: Plant> Integrate<'_, P> {
                 checked = true;
                 continue;
             }
-            // A mode change inside (t, t_new]: bisect on the step length for the first
-            // instant at which the mode differs, integrating in the old mode.
+            // A mode change inside (t, t_new]: narrow the bracket [lo, hi] of step lengths
+            // (the old mode at lo, another at hi) down to EVENT_TOLERANCE for the first
+            // instant at which the mode differs, integrating in the old mode. Each trial
+            // length is the Illinois (modified regula falsi) guess from the plant's event
+            // residual where it has one and the guess lies inside the bracket, else the
+            // midpoint; after ILLINOIS_TRIALS guesses, or once a residual is missing or of the
+            // wrong sign, only midpoints: never more trials than about twice bisection's.
             let (mut lo, mut hi) = (0.0, t_new - t);
             let mut x_hi = x_new;
+            let residual = |xx: &P::State| plant.event_residual(&x, &x_new, mode_c, xx);
+            let mut r_lo = residual(&x);
+            let mut r_hi = residual(&x_new);
+            let mut guesses = 0;
+            let mut kept = 0i8; // -1: lo kept by the last trial, +1: hi kept
             while hi - lo > EVENT_TOLERANCE {
-                let mid = 0.5 * (lo + hi);
+                let guess = match (r_lo, r_hi) {
+                    (Some(a), Some(b)) if guesses < ILLINOIS_TRIALS && a < 0.0 && b > 0.0 => {
+                        let g = lo + (hi - lo) * (a / (a - b));
+                        (g > lo && g < hi).then_some(g)
+                    }
+                    _ => None,
+                };
+                guesses += usize::from(guess.is_some());
+                let mid = guess.unwrap_or(0.5 * (lo + hi));
                 let x_mid = self.trial(u_of, held, mode_c, t, &x, mid);
+                let r_mid = residual(&x_mid);
                 if next(u_of, t + mid, &x_mid, mode_c) == mode_c {
                     lo = mid;
+                    r_lo = r_mid;
+                    // hi kept twice in a row: halve its residual (Illinois), so that the
+                    // next guess moves towards it and the bracket closes from both sides.
+                    if kept == 1 {
+                        r_hi = r_hi.map(|v| 0.5 * v);
+                    }
+                    kept = 1;
                 } else {
                     hi = mid;
                     x_hi = x_mid;
+                    r_hi = r_mid;
+                    if kept == -1 {
+                        r_lo = r_lo.map(|v| 0.5 * v);
+                    }
+                    kept = -1;
                 }
             }
             let after = next(u_of, t + hi, &x_hi, mode_c);

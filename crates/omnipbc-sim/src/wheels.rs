@@ -863,6 +863,50 @@ impl Plant for WheelsPlant {
         mode
     }
 
+    /// A contact change of a plain mode ([`WheelsPlant::is_plain`]; other changes: `None`):
+    /// of the wheels whose cell `floor((phi_i + phase_i) / switch_angle)` differs between
+    /// `lo` and `hi`, the one whose boundary crossing linear interpolation puts first; its
+    /// residual is the signed distance of `(phi_i + phase_i) / switch_angle` past that
+    /// boundary (the first one on its way from `lo`), negative before it.
+    fn event_residual(
+        &self,
+        lo: &WheelsState,
+        hi: &WheelsState,
+        mode: WheelsMode,
+        x: &WheelsState,
+    ) -> Option<f64> {
+        let Contact::Switched {
+            switch_angle,
+            phase,
+            ..
+        } = self.contact
+        else {
+            return None;
+        };
+        if !self.is_plain(mode) {
+            return None;
+        }
+        let cell = |xx: &WheelsState, i: usize| (xx[WHEEL_ANGLE + i] + phase[i]) / switch_angle;
+        let mut first: Option<(f64, usize, f64, f64)> = None; // (fraction, wheel, boundary, direction)
+        for i in 0..3 {
+            let (a, b) = (cell(lo, i), cell(hi, i));
+            if a.floor() == b.floor() || a == b {
+                continue;
+            }
+            let (boundary, dir) = if b > a {
+                (a.floor() + 1.0, 1.0)
+            } else {
+                (a.floor(), -1.0)
+            };
+            let fraction = (boundary - a) / (b - a);
+            if first.is_none_or(|(f, ..)| fraction < f) {
+                first = Some((fraction, i, boundary, dir));
+            }
+        }
+        let (_, i, boundary, dir) = first?;
+        Some(dir * (cell(x, i) - boundary))
+    }
+
     #[inline]
     fn derivative(
         &self,

@@ -69,12 +69,19 @@ def as_number(s):
         return None
 
 
+# Counts of the integrator's work, not of results: with --work-counts they may change (a
+# change of method that takes fewer steps for the same results), and are listed.
+WORK_KEYS = {"derivative_evaluations", "accepted_steps", "rejected_steps"}
+
+
 class Report:
-    def __init__(self, tolerance, atol):
+    def __init__(self, tolerance, atol, work_counts=False):
         self.tolerance = tolerance
         self.atol = atol
+        self.work_counts = work_counts
         self.problems = []
         self.rows = []
+        self.work = []
 
     def csv(self, label, old_text, new_text):
         old = list(csv.reader(io.StringIO(old_text)))
@@ -91,6 +98,9 @@ class Report:
             scale = max(finite, default=0.0)
             for a, b in zip(col_old, col_new):
                 if a == b:
+                    continue
+                if self.work_counts and name in WORK_KEYS:
+                    self.work.append(f"{label}: column {name}: {a} became {b}")
                     continue
                 changed += 1
                 x, y = as_number(a), as_number(b)
@@ -123,7 +133,9 @@ class Report:
                 for i, (x, y) in enumerate(zip(a, b)):
                     walk(x, y, f"{path}[{i}]")
             elif isinstance(a, bool) or isinstance(b, bool) or isinstance(a, int) and isinstance(b, int):
-                if a != b:
+                if a != b and self.work_counts and path.rsplit(".", 1)[-1] in WORK_KEYS:
+                    self.work.append(f"{label}: {path}: {a} became {b}")
+                elif a != b:
                     self.problems.append(f"{label}: {path}: {a!r} became {b!r}")
             elif isinstance(a, (int, float)) and isinstance(b, (int, float)):
                 if a != b:
@@ -194,10 +206,16 @@ def main():
         help="absolute: differences below it are round-off whatever their relative size "
         "(a residual of 1e-15 that becomes 2e-15; SI units: m, rad, V, J)",
     )
+    ap.add_argument(
+        "--work-counts",
+        action="store_true",
+        help="let the integrator's work counts (derivative_evaluations, accepted_steps, "
+        "rejected_steps) change, and list them: for a change that takes fewer steps",
+    )
     ap.add_argument("--write", action="store_true", help="write the golden files from --new")
     ap.add_argument("--commit", default="(see the commit that wrote this file)")
     a = ap.parse_args()
-    rep = Report(a.tolerance, a.atol)
+    rep = Report(a.tolerance, a.atol, a.work_counts)
     new_columns = rust_list("NEW_COLUMNS")
     new_keys = rust_list("NEW_METRICS_KEYS")
     kinds = compared()
@@ -238,6 +256,8 @@ def main():
     print(f"{'output':58} {'changed':>8} {'max rel':>9}  where")
     for label, changed, worst, where in rep.rows:
         print(f"{label:58} {changed:8d} {worst:9.2e}  {where}")
+    for line in rep.work:
+        print(f"work count: {line}")
     if rep.problems:
         print("\nproblems:")
         for p in rep.problems:

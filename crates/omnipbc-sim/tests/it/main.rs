@@ -10,6 +10,7 @@ mod closed_loop;
 mod contact_aware;
 mod controllers;
 mod delay;
+mod events;
 mod identify;
 mod kinds;
 mod layout;
