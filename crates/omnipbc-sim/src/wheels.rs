@@ -199,6 +199,12 @@ pub struct WheelsPlant {
     mass_inv: [Matrix3<f64>; 8],
     /// `diag(m, m, I_v) + beta0 A A^T` per mode.
     mass: [Matrix3<f64>; 8],
+    /// `beta2 M^-1 A` per mode (`M` the mode's mass matrix): the body acceleration per volt
+    /// of a plain mode ([`WheelsPlant::is_plain`]).
+    drive: [Matrix3<f64>; 8],
+    /// `beta1 M^-1 A A^T` per mode: the body deceleration per body velocity of the wheels'
+    /// damping, in a plain mode.
+    damping: [Matrix3<f64>; 8],
     /// `L_i` per mode.
     radii: [[f64; 3]; 8],
     /// `diag(1/m, 1/m, 1/I_v)`: the body alone (with backlash).
@@ -221,6 +227,8 @@ impl WheelsPlant {
         let mut a = [Matrix3::zeros(); 8];
         let mut mass = [Matrix3::zeros(); 8];
         let mut mass_inv = [Matrix3::zeros(); 8];
+        let mut drive = [Matrix3::zeros(); 8];
+        let mut damping = [Matrix3::zeros(); 8];
         let mut radii = [[l0; 3]; 8];
         for k in 0..8 {
             let mode = ContactMode(k as u8);
@@ -240,6 +248,8 @@ impl WheelsPlant {
                 Some(m) => m,
                 None => unreachable!("the wheels plant's mass matrix is positive definite"),
             };
+            drive[k] = mass_inv[k] * ak * model.beta2();
+            damping[k] = mass_inv[k] * ak * ak.transpose() * model.beta1();
         }
         let m = p.motor();
         let r = p.wheel_radius();
@@ -251,6 +261,8 @@ impl WheelsPlant {
             a,
             mass_inv,
             mass,
+            drive,
+            damping,
             radii,
             body_inv: Matrix3::from_diagonal(&Vector3::new(
                 1.0 / p.mass(),
@@ -687,24 +699,29 @@ impl WheelsPlant {
     }
 
     /// `q''` and `phi'` of a plain mode (see [`Self::is_plain`]) with contact index `k`, at
-    /// world velocity `qd` and heading `(sin, cos)` `sc`: `derivative` and
-    /// `body_acceleration` with every option off, the same operations in the same order.
+    /// world velocity `qd` and heading `(sin, cos)` `sc`, with `drive = beta2 M^-1 A u`:
+    /// `derivative` and `body_acceleration` with every option off, their
+    /// `M^-1 (A (beta2 u - beta1 A^T V) - Cor(V) V)` as
+    /// `drive - (beta1 M^-1 A A^T) V - M^-1 Cor(V) V` with the products of constant matrices
+    /// formed once per mode in `new` (the same to round-off; `tests/it/plants.rs`).
     #[inline]
     fn plain_derivative(
         &self,
         k: usize,
         (s, c): (f64, f64),
         qd: &Vector3<f64>,
-        u: &Vector3<f64>,
+        drive: &Vector3<f64>,
     ) -> (Vector3<f64>, Vector3<f64>) {
         let a = &self.a[k];
+        let m_inv = &self.mass_inv[k];
         let mass = self.model.params().mass();
         let w = qd.z;
         let vb = Vector3::new(c * qd.x + s * qd.y, -s * qd.x + c * qd.y, w);
         let v = a.transpose() * vb; // rim speeds
-        let f = u * self.model.beta2() - v * self.model.beta1();
-        let coriolis = Vector3::new(-mass * w * vb.y, mass * w * vb.x, 0.0);
-        let vb_dot = self.mass_inv[k] * (a * f - coriolis);
+                                    // M^-1 Cor(V) V with Cor(V) V = m theta' [-V_y, V_x, 0]: two columns of M^-1.
+        let mw = mass * w;
+        let coriolis = m_inv.column(1) * (mw * vb.x) - m_inv.column(0) * (mw * vb.y);
+        let vb_dot = drive - self.damping[k] * vb - coriolis;
         let qdd = Vector3::new(
             c * vb_dot.x - s * vb_dot.y - w * qd.y,
             s * vb_dot.x + c * vb_dot.y + w * qd.x,
@@ -971,11 +988,12 @@ impl Plant for WheelsPlant {
             return rk4_step(&mut |tt, xx| self.derivative(tt, xx, mode, u), t, x, h);
         }
         let k = mode.contact.0 as usize & 7;
+        let drive = self.drive[k] * u; // constant over the step
         let (s0, c0) = x[THETA].sin_cos();
         // At a stage with world velocity `qd` and heading theta_0 + delta: q'' and phi'.
         let stage = |qd: &Vector3<f64>, delta: f64| -> (Vector3<f64>, Vector3<f64>) {
             let (s, c) = stage_sin_cos(s0, c0, delta);
-            self.plain_derivative(k, (s, c), qd, u)
+            self.plain_derivative(k, (s, c), qd, &drive)
         };
         let v1 = Vector3::new(x[VELOCITY], x[VELOCITY + 1], x[THETA_DOT]);
         let (a1, p1) = stage(&v1, 0.0);
@@ -1015,7 +1033,8 @@ impl Plant for WheelsPlant {
         if self.is_plain(mode) {
             let qd = Vector3::new(x[VELOCITY], x[VELOCITY + 1], x[THETA_DOT]);
             let k = mode.contact.0 as usize & 7;
-            return self.plain_derivative(k, x[THETA].sin_cos(), &qd, u).0;
+            let drive = self.drive[k] * u;
+            return self.plain_derivative(k, x[THETA].sin_cos(), &qd, &drive).0;
         }
         self.derivative(t, x, mode, u)
             .fixed_rows::<3>(VELOCITY)

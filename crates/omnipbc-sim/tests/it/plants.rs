@@ -111,12 +111,17 @@ proptest! {
             );
         }
         prop_assert_eq!(fast.fixed_rows::<9>(9).into_owned(), x.fixed_rows::<9>(9).into_owned());
-        // Its acceleration is the derivative's q'' rows.
+        // Its acceleration is the derivative's q'' rows, to the round-off of the terms they
+        // sum: the drive term alone reaches beta2 |M^-1 A| 24 V, some hundreds of m/s^2 and
+        // rad/s^2 (bounded here by 1e3).
         let acc = p.acceleration(0.0, &x, mode, &u);
         let dx = p.derivative(0.0, &x, mode, &u);
         for i in 0..3 {
             let d = dx[state::VELOCITY + i];
-            prop_assert!((acc[i] - d).abs() <= 1e-14 * d.abs().max(1.0), "q''[{}]", i);
+            prop_assert!(
+                (acc[i] - d).abs() <= 1e-15 * (d.abs() + 1e3),
+                "q''[{}]: {} vs {}", i, acc[i], d
+            );
         }
     }
 }
