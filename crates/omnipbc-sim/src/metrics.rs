@@ -47,15 +47,15 @@ pub struct ErrorMetrics {
 /// 1e-9 s absorbs the rounding of `k * sample_time`). `None` if no sample falls inside.
 pub fn error_metrics(records: &[Record], start: f64, end: f64) -> Option<ErrorMetrics> {
     let tol = 1e-9;
-    let inside: Vec<&Record> = records
-        .iter()
-        .filter(|r| r.t >= start - tol && r.t <= end + tol)
-        .collect();
+    // The rows are in time order: the window is one slice of them.
+    let first = records.partition_point(|r| r.t < start - tol);
+    let past = first + records[first..].partition_point(|r| r.t <= end + tol);
+    let inside = &records[first..past];
     let last = inside.last()?;
     let n = inside.len() as f64;
     let (mut max_tr, mut sum_tr2, mut max_h, mut sum_h2, mut max_u) =
         (0.0f64, 0.0, 0.0f64, 0.0, 0.0f64);
-    for r in &inside {
+    for r in inside {
         let e = tracking_error(r);
         let tr = e.x.hypot(e.y);
         max_tr = max_tr.max(tr);

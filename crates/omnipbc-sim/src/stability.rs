@@ -22,7 +22,7 @@
 //! which the storage rises with nothing supplied fails it.
 
 use crate::sim::Record;
-use nalgebra::Vector3;
+use nalgebra::{Matrix3, Vector3};
 use omnipbc_core::{energy, Model};
 use serde::Serialize;
 
@@ -42,8 +42,9 @@ pub struct PassivitySample {
     pub exchanged: f64,
 }
 
-fn power(plant: &Model<f64>, q: &Vector3<f64>, q_dot: &Vector3<f64>, u: &Vector3<f64>) -> f64 {
-    q_dot.dot(&(plant.input(q.z) * u)) // q'^T tau, tau = B(theta) u (eq. 5)
+/// `q'^T tau` with `tau = B(theta) u` (eq. 5), `b` = `B(theta)`.
+fn power(b: &Matrix3<f64>, q_dot: &Vector3<f64>, u: &Vector3<f64>) -> f64 {
+    q_dot.dot(&(b * u))
 }
 
 fn dissipation(plant: &Model<f64>, q_dot: &Vector3<f64>) -> f64 {
@@ -59,19 +60,20 @@ pub fn passivity_samples(
 ) -> Vec<PassivitySample> {
     let mut out = Vec::with_capacity(records.len());
     let (mut supplied, mut dissipated, mut exchanged) = (0.0, 0.0, 0.0);
+    // B(theta) of the previous row, kept for its left end (one B, and one sin_cos, a row).
+    let mut b_prev = None;
     for (k, r) in records.iter().enumerate() {
-        if k > 0 {
+        let b = plant.input(r.q.z);
+        if let Some(b_a) = b_prev {
             let a = &records[k - 1];
             let u_right = if held { &a.u } else { &r.u };
             let dt = r.t - a.t;
-            let (p_a, p_b) = (
-                power(plant, &a.q, &a.q_dot, &a.u),
-                power(plant, &r.q, &r.q_dot, u_right),
-            );
+            let (p_a, p_b) = (power(&b_a, &a.q_dot, &a.u), power(&b, &r.q_dot, u_right));
             supplied += 0.5 * dt * (p_a + p_b);
             exchanged += 0.5 * dt * (p_a.abs() + p_b.abs());
             dissipated += 0.5 * dt * (dissipation(plant, &a.q_dot) + dissipation(plant, &r.q_dot));
         }
+        b_prev = Some(b);
         out.push(PassivitySample {
             t: r.t,
             storage: energy::kinetic_energy(plant, &r.q_dot),

@@ -73,9 +73,18 @@ const AXES: [&str; 3] = ["x", "y", "theta"];
 
 /// Runs every check on a scenario whose keys and derived models are valid.
 pub fn check(s: &Scenario) -> Result<Vec<Warning>, Issue> {
+    check_with(s, true)
+}
+
+/// [`check`], leaving out the reference's check over the run when `reference` is false:
+/// for a scenario whose reference, duration and row interval equal those of one that passed
+/// it (that check reads nothing else).
+pub(crate) fn check_with(s: &Scenario, reference: bool) -> Result<Vec<Warning>, Issue> {
     let model = s.model;
     size_limits(s, &model)?;
-    reference_finite(s)?;
+    if reference {
+        reference_finite(s)?;
+    }
     initial_error(s)?;
     let mut warnings = Vec::new();
     if let Some(limit) = s.voltage_limit {

@@ -553,6 +553,19 @@ impl Scenario {
         Scenario::parse_in(&text, &file, path.parent())
     }
 
+    /// The whole-run checks ([`checks::check`]) of a scenario built without them
+    /// ([`Scenario::from_document`]), `file` naming it in errors; `reference` false leaves out
+    /// the reference's check over the run, for a scenario whose reference, duration and row
+    /// interval equal those of one that passed it.
+    pub(crate) fn checks_again(
+        &self,
+        file: &str,
+        reference: bool,
+    ) -> Result<Vec<Warning>, ScenarioError> {
+        let ctx = Ctx { file, dir: None };
+        checks::check_with(self, reference).map_err(|i| ctx.invalid(&i.key, i.found, i.expected))
+    }
+
     /// Parses and validates scenario text; `file` names it in errors. Relative paths in it
     /// start from the current directory.
     pub fn parse(text: &str, file: &str) -> Result<(Scenario, Vec<Warning>), ScenarioError> {

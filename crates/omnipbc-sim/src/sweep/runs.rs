@@ -30,9 +30,28 @@ impl Prepared {
         })?;
         let points = spec.flat_points();
         let p = Prepared { spec, base, points };
-        let first_error = (0..p.spec.total_runs())
+        if p.spec.total_runs() == 0 {
+            return Ok(p);
+        }
+        // Run 0 with every check; the others share its check of the reference over the run
+        // when their reference, duration and row interval are its own (a sweep of gains or
+        // of the robot leaves them so).
+        let first = p.scenario(0)?;
+        let same_reference = |s: &Scenario| {
+            s.reference == first.reference
+                && s.duration == first.duration
+                && s.controller.timing.row_interval() == first.controller.timing.row_interval()
+        };
+        let first_error = (1..p.spec.total_runs())
             .into_par_iter()
-            .find_map_first(|i| p.scenario(i).err());
+            .find_map_first(|i| {
+                p.build(i, false)
+                    .and_then(|s| {
+                        s.checks_again(&p.context(i), !same_reference(&s))
+                            .map_err(|source| SweepError::Scenario { source })
+                    })
+                    .err()
+            });
         match first_error {
             Some(e) => Err(e),
             None => Ok(p),
@@ -52,19 +71,22 @@ impl Prepared {
 
     /// The scenario of run `i`; `run_checks` false leaves out the whole-run checks, which
     /// [`Prepared::new`] has run on the same text.
+    /// How errors name run `i`: the file and the run's values.
+    fn context(&self, i: usize) -> String {
+        let kv: Vec<String> = self
+            .spec
+            .axes
+            .iter()
+            .zip(self.point(i))
+            .map(|(a, x)| format!("{} = {x}", a.key))
+            .collect();
+        format!("{} (sweep run {i}: {})", self.spec.file, kv.join(", "))
+    }
+
     fn build(&self, i: usize, run_checks: bool) -> Result<Scenario, SweepError> {
         let mut v = self.base.clone();
         let vals = self.point(i);
-        let context = || {
-            let kv: Vec<String> = self
-                .spec
-                .axes
-                .iter()
-                .zip(vals)
-                .map(|(a, x)| format!("{} = {x}", a.key))
-                .collect();
-            format!("{} (sweep run {i}: {})", self.spec.file, kv.join(", "))
-        };
+        let context = || self.context(i);
         for (a, x) in self.spec.axes.iter().zip(vals) {
             set_key(&mut v, &a.key, *x).map_err(|m| SweepError::Key {
                 context: format!("{}: {}", context(), a.key),

@@ -206,3 +206,26 @@ fn the_first_invalid_run_in_run_order_is_reported() {
         assert!(e.contains("(sweep run 1: duration = 1000000000."), "{e}");
     }
 }
+
+/// Runs whose reference is run 0's share its check of the reference over the run; a run
+/// with another reference gets its own: a radius of 1e12 m in run 1 is refused by it.
+#[test]
+fn a_run_with_another_reference_has_it_checked() {
+    let mut spec = lhs(1);
+    spec.sampling = Sampling::Grid;
+    spec.axes = vec![Axis {
+        key: "trajectory.radius".into(),
+        lo: 0.8,
+        hi: 1e12,
+        points: 2,
+    }];
+    let e = Prepared::new(spec).err().expect("rejected").to_string();
+    assert!(
+        e.contains("sweep run 1: trajectory.radius = 1000000000000)"),
+        "{e}"
+    );
+    assert!(
+        e.contains("found a reference with q_d = [1000000000000, 0, 0]"),
+        "{e}"
+    );
+}
