@@ -184,19 +184,25 @@ fn resume_threads_and_shards_agree() {
     let _ = fs::remove_dir_all(&tmp);
 }
 
+/// A one-axis grid of `points` values of `key` from `lo` to `hi` on the short base.
+fn grid(key: &str, lo: f64, hi: f64, points: usize) -> SweepSpec {
+    let mut spec = lhs(1);
+    spec.sampling = Sampling::Grid;
+    spec.axes = vec![Axis {
+        key: key.into(),
+        lo,
+        hi,
+        points,
+    }];
+    spec
+}
+
 /// The runs are validated in parallel, and the error is still the first failing run's in run
 /// order: on a grid of durations from 0.5 s to 8e9 s (runs 1 to 8 make more rows than the
 /// size limit), on 2 threads, it names run 1 whichever thread saw a failure first.
 #[test]
 fn the_first_invalid_run_in_run_order_is_reported() {
-    let mut spec = lhs(1);
-    spec.sampling = Sampling::Grid;
-    spec.axes = vec![Axis {
-        key: "duration".into(),
-        lo: 0.5,
-        hi: 8e9,
-        points: 9,
-    }];
+    let spec = grid("duration", 0.5, 8e9, 9);
     for _ in 0..5 {
         let e = with_threads(Some(2), || Prepared::new(spec.clone()))
             .expect("a pool")
@@ -211,14 +217,7 @@ fn the_first_invalid_run_in_run_order_is_reported() {
 /// with another reference gets its own: a radius of 1e12 m in run 1 is refused by it.
 #[test]
 fn a_run_with_another_reference_has_it_checked() {
-    let mut spec = lhs(1);
-    spec.sampling = Sampling::Grid;
-    spec.axes = vec![Axis {
-        key: "trajectory.radius".into(),
-        lo: 0.8,
-        hi: 1e12,
-        points: 2,
-    }];
+    let spec = grid("trajectory.radius", 0.8, 1e12, 2);
     let e = Prepared::new(spec).err().expect("rejected").to_string();
     assert!(
         e.contains("sweep run 1: trajectory.radius = 1000000000000)"),

@@ -309,7 +309,7 @@ fn switch_instants_agree_with_independent_bisection() {
         exact.len()
     );
     // At every step the instants agree with the closed form to the order of the event
-    // tolerance (1e-12 s: measured 8.3e-13, 1.6e-12, 3.4e-12 s), not to the integrator's
+    // tolerance (1e-12 s: measured 1.3e-13, 1.7e-12, 4.2e-12 s), not to the integrator's
     // error: the open-loop response between switches is smooth and RK4 at these steps is
     // far more accurate than the bisection. So no convergence with the step can be shown
     // (issue 18: the old clause passed only through an `|| errors[2] < 1e-11` fallback);
