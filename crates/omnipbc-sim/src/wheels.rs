@@ -717,8 +717,9 @@ impl WheelsPlant {
         let mass = self.model.params().mass();
         let w = qd.z;
         let vb = Vector3::new(c * qd.x + s * qd.y, -s * qd.x + c * qd.y, w);
-        let v = a.transpose() * vb; // rim speeds
-                                    // M^-1 Cor(V) V with Cor(V) V = m theta' [-V_y, V_x, 0]: two columns of M^-1.
+        // The rim speeds, and M^-1 Cor(V) V with Cor(V) V = m theta' [-V_y, V_x, 0] from
+        // two columns of M^-1.
+        let v = a.transpose() * vb;
         let mw = mass * w;
         let coriolis = m_inv.column(1) * (mw * vb.x) - m_inv.column(0) * (mw * vb.y);
         let vb_dot = drive - self.damping[k] * vb - coriolis;
@@ -880,7 +881,7 @@ impl Plant for WheelsPlant {
         mode
     }
 
-    /// A contact change of a plain mode ([`WheelsPlant::is_plain`]; other changes: `None`):
+    /// A contact change of a plain mode (see `rk4_held`; other changes: `None`):
     /// of the wheels whose cell `floor((phi_i + phase_i) / switch_angle)` differs between
     /// `lo` and `hi`, the one whose boundary crossing linear interpolation puts first; its
     /// residual is the signed distance of `(phi_i + phase_i) / switch_angle` past that
@@ -972,10 +973,11 @@ impl Plant for WheelsPlant {
     /// optional physics and with no wheel held at a transition (the paper's switched
     /// scenario) only the pose, the velocity and the wheel angles move, 9 of the 18
     /// components, and the derivative depends on the heading and the velocity alone: the
-    /// step then integrates those 9, with the mode's `A` and mass matrix looked up once and
-    /// each stage's heading from the step's one `sin_cos` by the angle-sum formulas (as the
-    /// nominal plant's step). The other components keep their values, as the general step
-    /// leaves them (their derivative is 0). Otherwise it is the general step.
+    /// step then integrates those 9 by `plain_derivative`, with `beta2 M^-1 A u`
+    /// formed once and each stage's heading from the step's one `sin_cos` by the angle-sum
+    /// formulas (as the nominal plant's step). The other components keep their values, as
+    /// the general step leaves them (their derivative is 0). Otherwise it is the general
+    /// step.
     fn rk4_held(
         &self,
         t: f64,
