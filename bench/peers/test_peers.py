@@ -270,19 +270,24 @@ else:
 """
 
 
+def stand_in(test: unittest.TestCase, source: str, tag: str):
+    """A temporary directory (removed after `test`) holding an executable stand-in for the
+    omnipbc binary written from `source`: (the directory, its path, the binary's path)."""
+    tmp = tempfile.TemporaryDirectory(prefix=f"omnipbc-peers-{tag}-")
+    test.addCleanup(tmp.cleanup)
+    work = Path(tmp.name)
+    binary = work / "omnipbc"
+    binary.write_text(source.format(python=sys.executable))
+    binary.chmod(0o755)
+    return tmp, work, binary
+
+
 class CompareEndToEndTest(unittest.TestCase):
     """compare.py's exit status and JSON against a stand-in binary with chosen metrics."""
 
     def setUp(self):
-        self.dir = tempfile.TemporaryDirectory(prefix="omnipbc-peers-e2e-")
-        self.work = Path(self.dir.name)
-        self.binary = self.work / "omnipbc"
-        self.binary.write_text(FAKE_OMNIPBC.format(python=sys.executable))
-        self.binary.chmod(0o755)
+        self.dir, self.work, self.binary = stand_in(self, FAKE_OMNIPBC, "e2e")
         self.metrics = nominal_rk4.run(scn.load(str(NOMINAL)))
-
-    def tearDown(self):
-        self.dir.cleanup()
 
     def run_compare(self, metrics: dict) -> tuple[int, dict, str]:
         """compare.main against the stand-in: (exit status, the JSON report, stderr)."""
@@ -338,15 +343,8 @@ class StepChoiceTest(unittest.TestCase):
     """The timed step: the coarsest sample_time / n within 1e-6 of a ten times finer step."""
 
     def setUp(self):
-        self.dir = tempfile.TemporaryDirectory(prefix="omnipbc-peers-step-")
-        self.work = Path(self.dir.name)
-        self.binary = self.work / "omnipbc"
-        self.binary.write_text(FAKE_STEPPED.format(python=sys.executable))
-        self.binary.chmod(0o755)
+        self.dir, self.work, self.binary = stand_in(self, FAKE_STEPPED, "step")
         self.sc = scn.load(str(NOMINAL))
-
-    def tearDown(self):
-        self.dir.cleanup()
 
     def choose(self, k: float) -> dict:
         os.environ["FAKE_K"] = repr(k)

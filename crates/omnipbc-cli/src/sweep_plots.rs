@@ -95,15 +95,6 @@ fn step(a: &sweep::Axis) -> f64 {
     }
 }
 
-/// Grid point `k` of axis `a`, as the sweep computes it.
-fn grid_value(a: &sweep::Axis, k: usize) -> f64 {
-    if a.points > 1 {
-        a.lo + (a.hi - a.lo) * k as f64 / (a.points - 1) as f64
-    } else {
-        a.lo
-    }
-}
-
 fn heatmap<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
     spec: &SweepSpec,
@@ -164,8 +155,8 @@ fn heatmap<DB: DrawingBackend>(
             let (y0, y1) = (j * blocks.by, ((j + 1) * blocks.by).min(ay.points) - 1);
             Rectangle::new(
                 [
-                    (grid_value(ax, x0) - 0.5 * dx, grid_value(ay, y0) - 0.5 * dy),
-                    (grid_value(ax, x1) + 0.5 * dx, grid_value(ay, y1) + 0.5 * dy),
+                    (ax.grid_value(x0) - 0.5 * dx, ay.grid_value(y0) - 0.5 * dy),
+                    (ax.grid_value(x1) + 0.5 * dx, ay.grid_value(y1) + 0.5 * dy),
                 ],
                 color.filled(),
             )

@@ -382,7 +382,7 @@ impl WheelsPlant {
             } => {
                 let mut bits = 0u8;
                 for i in 0..3 {
-                    if floor_is_odd((x[WHEEL_ANGLE + i] + phase[i]) / switch_angle) {
+                    if floor_is_odd(cell(x, i, switch_angle, &phase)) {
                         bits |= 1 << i;
                     }
                 }
@@ -416,7 +416,7 @@ impl WheelsPlant {
         else {
             return None;
         };
-        let s = (x[WHEEL_ANGLE + i] + phase[i]) / switch_angle;
+        let s = cell(x, i, switch_angle, &phase);
         let (here, there) = if contact.outer(i) {
             (outer, inner)
         } else {
@@ -732,6 +732,13 @@ impl WheelsPlant {
     }
 }
 
+/// Wheel `i`'s contact coordinate `(phi_i + phase_i) / switch_angle`: its contact is the
+/// outer one while the floor of this is odd.
+#[inline]
+fn cell(x: &WheelsState, i: usize, switch_angle: f64, phase: &[f64; 3]) -> f64 {
+    (x[WHEEL_ANGLE + i] + phase[i]) / switch_angle
+}
+
 /// Whether `floor(s)` is odd; false for NaN and the infinities. Below `2^63` in magnitude by
 /// the truncating conversion to `i64` (exact for every double there), corrected by one below
 /// a negative non-integer; every larger double is an even integer. This avoids the two calls
@@ -904,10 +911,12 @@ impl Plant for WheelsPlant {
         if !self.is_plain(mode) {
             return None;
         }
-        let cell = |xx: &WheelsState, i: usize| (xx[WHEEL_ANGLE + i] + phase[i]) / switch_angle;
         let mut first: Option<(f64, usize, f64, f64)> = None; // (fraction, wheel, boundary, direction)
         for i in 0..3 {
-            let (a, b) = (cell(lo, i), cell(hi, i));
+            let (a, b) = (
+                cell(lo, i, switch_angle, &phase),
+                cell(hi, i, switch_angle, &phase),
+            );
             if a.floor() == b.floor() || a == b {
                 continue;
             }
@@ -922,7 +931,7 @@ impl Plant for WheelsPlant {
             }
         }
         let (_, i, boundary, dir) = first?;
-        Some(dir * (cell(x, i) - boundary))
+        Some(dir * (cell(x, i, switch_angle, &phase) - boundary))
     }
 
     #[inline]

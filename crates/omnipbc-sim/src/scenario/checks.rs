@@ -71,15 +71,10 @@ pub struct Issue {
 
 const AXES: [&str; 3] = ["x", "y", "theta"];
 
-/// Runs every check on a scenario whose keys and derived models are valid.
-pub fn check(s: &Scenario) -> Result<Vec<Warning>, Issue> {
-    check_with(s, true)
-}
-
-/// [`check`], leaving out the reference's check over the run when `reference` is false:
-/// for a scenario whose reference, duration and row interval equal those of one that passed
-/// it (that check reads nothing else).
-pub(crate) fn check_with(s: &Scenario, reference: bool) -> Result<Vec<Warning>, Issue> {
+/// Runs every check on a scenario whose keys and derived models are valid; `reference`
+/// false leaves out the reference's check over the run, for a scenario that
+/// [`shares_reference_check`] with one that passed it.
+pub fn check(s: &Scenario, reference: bool) -> Result<Vec<Warning>, Issue> {
     let model = s.model;
     size_limits(s, &model)?;
     if reference {
@@ -403,6 +398,15 @@ fn check_times(s: &Scenario) -> impl Iterator<Item = f64> + '_ {
     let rows = ((s.duration / row + 1e-9).floor() as usize).max(1);
     let n = rows.min(MAX_VOLTAGE_SAMPLES);
     (0..=n).map(move |k| s.duration * k as f64 / n as f64)
+}
+
+/// Whether `a` and `b` get the same outcome from the reference's check over the run: it
+/// reads their reference at [`check_times`], which depend on the duration and the row
+/// interval alone.
+pub(crate) fn shares_reference_check(a: &Scenario, b: &Scenario) -> bool {
+    a.reference == b.reference
+        && a.duration == b.duration
+        && a.controller.timing.row_interval() == b.controller.timing.row_interval()
 }
 
 /// The reference `q_d, q_d', q_d''` must stay finite over the run (a period of 1e-300 s makes

@@ -553,17 +553,18 @@ impl Scenario {
         Scenario::parse_in(&text, &file, path.parent())
     }
 
-    /// The whole-run checks ([`checks::check`]) of a scenario built without them
-    /// ([`Scenario::from_document`]), `file` naming it in errors; `reference` false leaves out
-    /// the reference's check over the run, for a scenario whose reference, duration and row
-    /// interval equal those of one that passed it.
-    pub(crate) fn checks_again(
+    /// The whole-run checks ([`checks::check`]: the reference sampled over the run, the
+    /// feedforward it needs, the plausibility warnings) of a scenario whose keys are valid,
+    /// `file` naming it in errors; `reference` false leaves out the reference's check over
+    /// the run, for a scenario that shares it with one that passed it
+    /// ([`checks::shares_reference_check`]).
+    pub(crate) fn whole_run_checks(
         &self,
         file: &str,
         reference: bool,
     ) -> Result<Vec<Warning>, ScenarioError> {
         let ctx = Ctx { file, dir: None };
-        checks::check_with(self, reference).map_err(|i| ctx.invalid(&i.key, i.found, i.expected))
+        checks::check(self, reference).map_err(|i| ctx.invalid(&i.key, i.found, i.expected))
     }
 
     /// Parses and validates scenario text; `file` names it in errors. Relative paths in it
@@ -592,27 +593,26 @@ impl Scenario {
                 .unwrap_or_default();
             serde_error(file, &path, inner.message(), &place)
         })?;
-        validate(raw, &Ctx { file, dir }, true)
+        let (scenario, mut warnings) = validate(raw, &Ctx { file, dir })?;
+        warnings.extend(scenario.whole_run_checks(file, true)?);
+        Ok((scenario, warnings))
     }
 
     /// A scenario from an already parsed TOML document (a sweep's base with a run's keys
-    /// set), validated as [`Scenario::parse_in`] validates text; errors name `file` and the
-    /// key, without a line (the document has no text of its own). `run_checks` false leaves
-    /// out the whole-run checks ([`checks::check`]: the reference sampled over the run, the
-    /// feedforward it needs, the plausibility warnings), for a document that has passed them
-    /// already: a sweep validates every run's scenario before the first run and builds it
-    /// again for the run (the same document, so the same outcome).
+    /// set), its keys validated as [`Scenario::parse_in`] validates text but without the
+    /// whole-run checks ([`Scenario::whole_run_checks`]): a sweep runs those once per run
+    /// before the first run, and builds each run's scenario again for the run. Errors name
+    /// `file` and the key, without a line (the document has no text of its own).
     pub(crate) fn from_document(
         doc: toml::Value,
         file: &str,
         dir: Option<&std::path::Path>,
-        run_checks: bool,
-    ) -> Result<(Scenario, Vec<Warning>), ScenarioError> {
+    ) -> Result<Scenario, ScenarioError> {
         let raw: RawScenario = serde_path_to_error::deserialize(doc).map_err(|e| {
             let path = e.path().to_string();
             serde_error(file, &path, e.into_inner().message(), "")
         })?;
-        validate(raw, &Ctx { file, dir }, run_checks)
+        validate(raw, &Ctx { file, dir }).map(|(s, _)| s)
     }
 }
 
@@ -845,11 +845,9 @@ fn rekey_true(e: ScenarioError) -> ScenarioError {
     }
 }
 
-fn validate(
-    raw: RawScenario,
-    ctx: &Ctx<'_>,
-    run_checks: bool,
-) -> Result<(Scenario, Vec<Warning>), ScenarioError> {
+/// The scenario of `raw` with its keys validated and its models derived, and the warnings
+/// of that; the whole-run checks are [`Scenario::whole_run_checks`].
+fn validate(raw: RawScenario, ctx: &Ctx<'_>) -> Result<(Scenario, Vec<Warning>), ScenarioError> {
     let mut warnings = Vec::new();
     if raw.name.trim().is_empty() {
         return Err(ctx.invalid("name", "an empty string", "a non-empty name"));
@@ -943,10 +941,5 @@ fn validate(
         model: nominal,
         plant_model,
     };
-    if run_checks {
-        warnings.extend(
-            checks::check(&scenario).map_err(|i| ctx.invalid(&i.key, i.found, i.expected))?,
-        );
-    }
     Ok((scenario, warnings))
 }

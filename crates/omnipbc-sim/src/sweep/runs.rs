@@ -5,7 +5,7 @@ use super::keys::set_key;
 use super::spec::{metric_fields, run_seed, SweepSpec};
 use super::SweepError;
 use crate::report;
-use crate::scenario::Scenario;
+use crate::scenario::{checks, Scenario};
 use rayon::prelude::*;
 
 /// A spec with its base scenario parsed and every run's scenario validated.
@@ -34,24 +34,11 @@ impl Prepared {
             return Ok(p);
         }
         // Run 0 with every check; the others share its check of the reference over the run
-        // when their reference, duration and row interval are its own (a sweep of gains or
-        // of the robot leaves them so).
+        // where they can (a sweep of gains or of the robot leaves the reference as it is).
         let first = p.scenario(0)?;
-        let same_reference = |s: &Scenario| {
-            s.reference == first.reference
-                && s.duration == first.duration
-                && s.controller.timing.row_interval() == first.controller.timing.row_interval()
-        };
         let first_error = (1..p.spec.total_runs())
             .into_par_iter()
-            .find_map_first(|i| {
-                p.build(i, false)
-                    .and_then(|s| {
-                        s.checks_again(&p.context(i), !same_reference(&s))
-                            .map_err(|source| SweepError::Scenario { source })
-                    })
-                    .err()
-            });
+            .find_map_first(|i| p.checked(i, Some(&first)).err());
         match first_error {
             Some(e) => Err(e),
             None => Ok(p),
@@ -66,11 +53,19 @@ impl Prepared {
 
     /// The scenario of run `i`, validated.
     pub fn scenario(&self, i: usize) -> Result<Scenario, SweepError> {
-        self.build(i, true)
+        self.checked(i, None)
     }
 
-    /// The scenario of run `i`; `run_checks` false leaves out the whole-run checks, which
-    /// [`Prepared::new`] has run on the same text.
+    /// The scenario of run `i` with the whole-run checks, the reference's shared with
+    /// `passed` (a scenario that passed them) where [`checks::shares_reference_check`].
+    fn checked(&self, i: usize, passed: Option<&Scenario>) -> Result<Scenario, SweepError> {
+        let s = self.build(i)?;
+        let reference = passed.is_none_or(|p| !checks::shares_reference_check(&s, p));
+        s.whole_run_checks(&self.context(i), reference)
+            .map_err(|source| SweepError::Scenario { source })?;
+        Ok(s)
+    }
+
     /// How errors name run `i`: the file and the run's values.
     fn context(&self, i: usize) -> String {
         let kv: Vec<String> = self
@@ -83,7 +78,9 @@ impl Prepared {
         format!("{} (sweep run {i}: {})", self.spec.file, kv.join(", "))
     }
 
-    fn build(&self, i: usize, run_checks: bool) -> Result<Scenario, SweepError> {
+    /// The scenario of run `i` with its keys validated, without the whole-run checks
+    /// (which [`Prepared::new`] runs before the first run).
+    fn build(&self, i: usize) -> Result<Scenario, SweepError> {
         let mut v = self.base.clone();
         let vals = self.point(i);
         let context = || self.context(i);
@@ -104,15 +101,14 @@ impl Prepared {
         }
         // A `file` trajectory's path is relative to the base scenario's file.
         let dir = std::path::Path::new(&self.spec.file).parent();
-        Scenario::from_document(v, &context(), dir, run_checks)
-            .map(|(s, _)| s)
+        Scenario::from_document(v, &context(), dir)
             .map_err(|source| SweepError::Scenario { source })
     }
 
     /// Simulates run `i` and formats its CSV row.
     pub fn run_row(&self, i: usize) -> Result<String, SweepError> {
-        // `new` validated run i's scenario, checks included.
-        let s = self.build(i, false)?;
+        // `new` ran the whole-run checks of run i's scenario.
+        let s = self.build(i)?;
         let run = report::run(&s);
         let mut f: Vec<String> = vec![i.to_string(), run_seed(self.spec.seed, i).to_string()];
         f.extend(self.point(i).iter().map(|x| x.to_string()));

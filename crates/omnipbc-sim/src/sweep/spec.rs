@@ -20,6 +20,18 @@ pub struct Axis {
     pub points: usize,
 }
 
+impl Axis {
+    /// Grid point `k` of the axis: `lo + (hi - lo) k / (points - 1)`, or `lo` for a
+    /// one-point axis.
+    pub fn grid_value(&self, k: usize) -> f64 {
+        if self.points > 1 {
+            self.lo + (self.hi - self.lo) * k as f64 / (self.points - 1) as f64
+        } else {
+            self.lo
+        }
+    }
+}
+
 /// How the run values are chosen.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub enum Sampling {
@@ -223,13 +235,8 @@ impl SweepSpec {
                 for (run, row) in v.chunks_mut(d.max(1)).enumerate() {
                     let mut i = run;
                     for (j, a) in self.axes.iter().enumerate().rev() {
-                        let k = i % a.points;
+                        row[j] = a.grid_value(i % a.points);
                         i /= a.points;
-                        row[j] = if a.points > 1 {
-                            a.lo + (a.hi - a.lo) * k as f64 / (a.points - 1) as f64
-                        } else {
-                            a.lo
-                        };
                     }
                 }
                 v
