@@ -237,29 +237,44 @@ def meets_claim(ratio: float, claim: float) -> bool:
 # Equal accuracy (the performance issue's definition): the timed run's headline metrics within
 # 1e-6 relative of the same run at a step ten times finer.
 EQUAL_ACCURACY_REL = 1e-6
-# Candidate RK4 steps for the timed runs: sample_time / n, coarsest first, so that every
-# sample instant stays a step boundary.
+# Candidate steps for the timed runs (held-gauss, then RK4): sample_time / n, coarsest first,
+# so that every sample instant stays a step boundary.
 STEP_DIVISORS = (1, 2, 4, 5, 10)
 
 
-def with_step(text: str, step: float, file: str = "scenario") -> str:
-    """The scenario text with its `[plant]` table's `step = ...` line set to `step`.
+def with_step(
+    text: str, step: float, file: str = "scenario", integrator: str | None = None
+) -> str:
+    """The scenario text with its `[plant]` table's `step = ...` line set to `step`, and with
+    `integrator` its `integrator = ...` line set to that method (added after the step line
+    when the table has none).
 
-    Raises ValueError when the `[plant]` table has no such line (a dopri5 scenario, or a step
-    written another way), naming the file.
+    Raises ValueError when the `[plant]` table has no such step line (a dopri5 scenario, or a
+    step written another way), or more than one integrator line, naming the file.
     """
     lines = text.splitlines(keepends=True)
     table = None
-    hits = 0
+    steps, methods = [], []
     for i, line in enumerate(lines):
         bare = line.split("#", 1)[0].strip()
+        key = bare.split("=", 1)[0].strip() if "=" in bare else None
         if bare.startswith("["):
             table = bare.strip("[] ")
-        elif table == "plant" and bare.split("=", 1)[0].strip() == "step" and "=" in bare:
+        elif table == "plant" and key == "step":
             lines[i] = f"step = {step!r}\n"
-            hits += 1
-    if hits != 1:
-        raise ValueError(f"{file}: found {hits} `step = ...` lines in [plant], expected 1")
+            steps.append(i)
+        elif table == "plant" and key == "integrator":
+            methods.append(i)
+    if len(steps) != 1:
+        raise ValueError(f"{file}: found {len(steps)} `step = ...` lines in [plant], expected 1")
+    if integrator is not None:
+        if len(methods) > 1:
+            raise ValueError(f"{file}: found {len(methods)} `integrator = ...` lines in [plant]")
+        line = f"integrator = {json.dumps(integrator)}\n"
+        if methods:
+            lines[methods[0]] = line
+        else:
+            lines.insert(steps[0] + 1, line)
     return "".join(lines)
 
 
@@ -268,35 +283,55 @@ def headline_differences(a: dict, b: dict) -> dict:
     return {k: relative_difference(a[k], b[k]) for k in HEADLINE_KEYS}
 
 
-def choose_step(binary: str, file: str, sc: scn.Scenario, work: Path) -> dict:
-    """The coarsest RK4 step sample_time / n (n in STEP_DIVISORS) at equal accuracy.
+def step_candidates(sc: scn.Scenario) -> list[tuple[str, float]]:
+    """The (integrator, step) pairs choose_step tries, cheapest first: on the nominal plant
+    `held-gauss` (one closed-form-heading step per held voltage, omnipbc's method for sampled
+    control) at sample_time / n, then RK4 at sample_time / n no finer than the file's step."""
+    held = [("held-gauss", sc.sample_time / n) for n in STEP_DIVISORS]
+    rk4 = [
+        ("rk4", sc.sample_time / n)
+        for n in STEP_DIVISORS
+        if sc.sample_time / n >= sc.step * (1.0 - 1e-9)
+    ]
+    return (held if sc.model == "nominal" else []) + rk4
 
-    For each candidate, coarsest first, `omnipbc run` at the step h and at h / 10; the first h
-    whose headline metrics agree with those at h / 10 within EQUAL_ACCURACY_REL is chosen.
-    The file's own step is the fallback (then `equal_accuracy` is false). Returns the chosen
-    step, its scenario file, its metrics, and every candidate tried with its differences.
+
+def choose_step(binary: str, file: str, sc: scn.Scenario, work: Path) -> dict:
+    """The cheapest integrator and step (step_candidates) at equal accuracy.
+
+    For each candidate in turn, `omnipbc run` at the step h and at h / 10 with that
+    integrator; the first whose headline metrics agree with those at h / 10 within
+    EQUAL_ACCURACY_REL is chosen. The file as it is is the fallback (then `equal_accuracy` is
+    false). Returns the chosen integrator and step, its scenario file, its metrics, and every
+    candidate tried with its differences.
     """
     text = Path(file).read_text()
     tried = []
 
-    def metrics_at(step: float, tag: str) -> tuple[Path, dict]:
+    def metrics_at(method: str, step: float, tag: str) -> tuple[Path, dict]:
         path = work / f"{sc.name}-step-{tag}.toml"
-        path.write_text(with_step(text, step, file))
+        path.write_text(with_step(text, step, file, method))
         out = work / f"{sc.name}-step-{tag}-out"
         _timed_process([binary, "run", str(path), "--no-plots", "--out", str(out)])
         return path, json.loads((out / "metrics.json").read_text())
 
-    for n in STEP_DIVISORS:
-        h = sc.sample_time / n
-        if h < sc.step * (1.0 - 1e-9):
-            break
-        path, coarse = metrics_at(h, f"{n}")
-        _, fine = metrics_at(h / 10.0, f"{n}-fine")
+    for i, (method, h) in enumerate(step_candidates(sc)):
+        path, coarse = metrics_at(method, h, f"{i}")
+        _, fine = metrics_at(method, h / 10.0, f"{i}-fine")
         diffs = headline_differences(coarse, fine)
         ok = all(d <= EQUAL_ACCURACY_REL for d in diffs.values())
-        tried.append({"step_s": h, "fine_step_s": h / 10.0, "rel_diff": diffs, "ok": ok})
+        tried.append(
+            {
+                "integrator": method,
+                "step_s": h,
+                "fine_step_s": h / 10.0,
+                "rel_diff": diffs,
+                "ok": ok,
+            }
+        )
         if ok:
             return {
+                "integrator": method,
                 "step_s": h,
                 "file": str(path),
                 "metrics": coarse,
@@ -304,6 +339,7 @@ def choose_step(binary: str, file: str, sc: scn.Scenario, work: Path) -> dict:
                 "tried": tried,
             }
     return {
+        "integrator": sc.integrator,
         "step_s": sc.step,
         "file": file,
         "metrics": None,
@@ -375,6 +411,7 @@ def time_omnipbc(
         )
     return {
         "sweep_step_s": timed["step_s"] if sweep_file != file else sc.step,
+        "sweep_integrator": timed["integrator"] if sweep_file != file else sc.integrator,
         "sweep_metrics": swept,
         "sweep_runs": args.sweep_runs,
         "sweep_per_run_s": statistics.median(sweep_walls),
@@ -431,7 +468,7 @@ def table(report: dict) -> str:
     for case in report["cases"]:
         o = case["omnipbc"]
         choice = case.get("step_choice")
-        step = f"{o['sweep_step_s'] * 1e3:g} ms"
+        step = f"{o['sweep_integrator']} {o['sweep_step_s'] * 1e3:g} ms"
         if choice and choice["tried"]:
             last = choice["tried"][-1]
             d = last["rel_diff"]
@@ -470,9 +507,9 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
         "--step",
         choices=("auto", "file"),
         default="auto",
-        help="the RK4 step of the timed sweeps: auto, the coarsest sample_time / n at equal "
-        "accuracy (headline metrics within 1e-6 of a ten times finer step); file, the "
-        "scenario's own (auto)",
+        help="the integrator and step of the timed sweeps: auto, the cheapest of held-gauss "
+        "(nominal plant) and RK4 at the coarsest sample_time / n at equal accuracy (headline "
+        "metrics within 1e-6 of a ten times finer step); file, the scenario's own (auto)",
     )
     ap.add_argument(
         "--scenario",

@@ -122,6 +122,7 @@ class Scenario:
     switch_angle: float
     contact_phase: tuple[float, float, float]
     step: float  # omnipbc's RK4 step (the plain-Python RK4 peer takes the same)
+    integrator: str  # omnipbc's integrator: "rk4", "dopri5" or "held-gauss"
     # initial state
     pose0: tuple[float, float, float]
     velocity0: tuple[float, float, float]  # world frame
@@ -308,6 +309,7 @@ def load(path: str) -> Scenario:
         switch_angle=_number(path, plant, "switch_angle", "plant", math.pi),
         contact_phase=_vector(path, plant, "contact_phase", "plant", 3, (0.0, 0.0, 0.0)),
         step=_number(path, plant, "step", "plant", 0.001),
+        integrator=str(plant.get("integrator", "rk4")),
         pose0=_vector(path, initial, "pose", "initial", 3, reference.sample(0.0)[0]),
         velocity0=_vector(path, initial, "velocity", "initial", 3, (0.0, 0.0, 0.0)),
         windows=windows,

@@ -326,14 +326,19 @@ class CompareEndToEndTest(unittest.TestCase):
 
 
 # A stand-in whose metrics move with the step as a fourth-order method's would:
-# metric = 1 + K h^4, with K from $FAKE_K.
+# metric = 1 + K h^4, with K from $FAKE_K; with integrator = "held-gauss" as a sixth-order
+# method's, 1 + K_G h^6 with K_G from $FAKE_KG.
 FAKE_STEPPED = """#!{python}
 import json, os, pathlib, sys, tomllib
 args = sys.argv[1:]
 out = pathlib.Path(args[args.index("--out") + 1])
 out.mkdir(parents=True)
-step = tomllib.loads(pathlib.Path(args[1]).read_text())["plant"]["step"]
-value = 1.0 + float(os.environ["FAKE_K"]) * step**4
+plant = tomllib.loads(pathlib.Path(args[1]).read_text())["plant"]
+step = plant["step"]
+if plant.get("integrator", "rk4") == "held-gauss":
+    value = 1.0 + float(os.environ["FAKE_KG"]) * step**6
+else:
+    value = 1.0 + float(os.environ["FAKE_K"]) * step**4
 metrics = {{"max_translation_error_m": value, "max_heading_error_rad": value}}
 (out / "metrics.json").write_text(json.dumps(metrics))
 """
@@ -346,12 +351,14 @@ class StepChoiceTest(unittest.TestCase):
         self.dir, self.work, self.binary = stand_in(self, FAKE_STEPPED, "step")
         self.sc = scn.load(str(NOMINAL))
 
-    def choose(self, k: float) -> dict:
+    def choose(self, k: float, k_gauss: float = 1e30) -> dict:
         os.environ["FAKE_K"] = repr(k)
+        os.environ["FAKE_KG"] = repr(k_gauss)
         try:
             return compare.choose_step(str(self.binary), str(NOMINAL), self.sc, self.work)
         finally:
             del os.environ["FAKE_K"]
+            del os.environ["FAKE_KG"]
 
     def test_with_step_sets_the_plant_step_only(self):
         text = "[controller]\nstep = 3\n[plant]\nmodel = 'nominal'\nstep = 0.001  # s\n"
@@ -361,20 +368,33 @@ class StepChoiceTest(unittest.TestCase):
         with self.assertRaises(ValueError) as err:
             compare.with_step("[plant]\nintegrator = 'dopri5'\n", 0.001, "f.toml")
         self.assertIn("f.toml", str(err.exception))
+        # The integrator line replaced, or added after the step where there is none.
+        two = "[plant]\nintegrator = 'rk4'\nstep = 0.001\n[initial]\n"
+        out = compare.with_step(two, 0.01, "f.toml", "held-gauss")
+        self.assertEqual(out, '[plant]\nintegrator = "held-gauss"\nstep = 0.01\n[initial]\n')
+        out = compare.with_step("[plant]\nstep = 0.001\n", 0.01, "f.toml", "held-gauss")
+        self.assertEqual(out, '[plant]\nstep = 0.01\nintegrator = "held-gauss"\n')
 
     def test_the_coarsest_step_within_the_accuracy_is_chosen(self):
         # h = 10 ms: (1 - 1e-4) K h^4 = 1e-8 K; 5 ms: 6.2e-10 K. With K = 1e3 the first is
-        # 1e-5 (too far), the second 6.2e-7 (within 1e-6).
+        # 1e-5 (too far), the second 6.2e-7 (within 1e-6). held-gauss (K_G = 1e30) never is.
         choice = self.choose(1e3)
         self.assertTrue(choice["equal_accuracy"])
-        self.assertEqual(choice["step_s"], 0.005)
-        self.assertEqual([t["ok"] for t in choice["tried"]], [False, True])
+        self.assertEqual((choice["integrator"], choice["step_s"]), ("rk4", 0.005))
+        self.assertEqual([t["ok"] for t in choice["tried"]], [False] * 5 + [False, True])
+
+    def test_held_gauss_is_tried_first_on_the_nominal_plant(self):
+        # 10 ms: (1 - 1e-6) K_G h^6 = 1e-12 K_G, within 1e-6 for K_G = 1e5.
+        choice = self.choose(1e3, 1e5)
+        self.assertEqual((choice["integrator"], choice["step_s"]), ("held-gauss", 0.01))
+        self.assertEqual([t["integrator"] for t in choice["tried"]], ["held-gauss"])
+        self.assertIn('integrator = "held-gauss"', Path(choice["file"]).read_text())
 
     def test_no_step_within_the_accuracy_falls_back_to_the_files(self):
         choice = self.choose(1e12)
         self.assertFalse(choice["equal_accuracy"])
-        self.assertEqual(choice["step_s"], self.sc.step)
-        self.assertEqual(len(choice["tried"]), 5)
+        self.assertEqual((choice["integrator"], choice["step_s"]), ("rk4", self.sc.step))
+        self.assertEqual(len(choice["tried"]), 10)
 
 
 class ClaimTest(unittest.TestCase):

@@ -2,7 +2,7 @@
 //! state is a plain `Copy` vector owned by the simulator.
 
 use crate::ode::{rk4_step, OdeState};
-use nalgebra::{SVector, Vector3};
+use nalgebra::{Complex, Matrix3, SVector, Vector3};
 use omnipbc_core::Model;
 
 /// A robot the simulator can integrate. `Mode` is the discrete part of the plant (which
@@ -69,6 +69,26 @@ pub trait Plant {
         h: f64,
     ) -> Self::State {
         rk4_step(&mut |tt, xx| self.derivative(tt, xx, mode, u), t, x, h)
+    }
+    /// One step of length `h` of the held-voltage integrator (`integrator = "held-gauss"`)
+    /// from `(t, x)` under the voltage `u` held over it; `cache` keeps the coefficients
+    /// that depend on `h` alone between calls. The nominal plant solves its heading in closed
+    /// form and its translation by Gauss-Legendre collocation
+    /// ([`NominalPlant::held_gauss_step`]). The default, for a plant without such a step, is
+    /// [`Plant::rk4_held`] (scenarios refuse `held-gauss` on those plants, so that a run
+    /// never takes RK4 when the file asks for another method).
+    #[allow(clippy::too_many_arguments)]
+    fn held_step(
+        &self,
+        t: f64,
+        x: &Self::State,
+        mode: Self::Mode,
+        u: &Vector3<f64>,
+        h: f64,
+        cache: &mut Option<HeldGauss>,
+    ) -> Self::State {
+        let _ = cache;
+        self.rk4_held(t, x, mode, u, h)
     }
     /// The pose `q = [x, y, theta]`.
     fn pose(&self, x: &Self::State) -> Vector3<f64>;
@@ -139,6 +159,21 @@ impl Plant for NominalPlant {
         let v = v1 + a1 * w1 + a2 * w2 + a3 * w2 + a4 * w1;
         SVector::<f64, 6>::new(q.x, q.y, q.z, v.x, v.y, v.z)
     }
+    fn held_step(
+        &self,
+        _t: f64,
+        x: &Self::State,
+        _mode: (),
+        u: &Vector3<f64>,
+        h: f64,
+        cache: &mut Option<HeldGauss>,
+    ) -> Self::State {
+        if !matches!(cache, Some(c) if c.fits(&self.model, h)) {
+            *cache = Some(HeldGauss::new(&self.model, h));
+        }
+        let c = cache.get_or_insert_with(|| HeldGauss::new(&self.model, h));
+        self.held_gauss_step(c, x, u)
+    }
     fn pose(&self, x: &Self::State) -> Vector3<f64> {
         x.fixed_rows::<3>(0).into_owned()
     }
@@ -147,6 +182,165 @@ impl Plant for NominalPlant {
     }
     fn acceleration(&self, _t: f64, x: &Self::State, _mode: (), u: &Vector3<f64>) -> Vector3<f64> {
         self.model.acceleration(&self.pose(x), &self.velocity(x), u)
+    }
+}
+
+impl NominalPlant {
+    /// One step of the held-voltage integrator with the coefficients `c` (for the step
+    /// length `c.step()`), from `x` under the voltage `u` held over the step.
+    ///
+    /// Eq. (5) with `M = diag(m, m, m_theta)`, `D = diag(d, d, d_theta)`, `C = c theta' J`
+    /// and `B(theta) = R(theta) B_0` splits under a held voltage:
+    /// - the heading, `m_theta theta'' + d_theta theta' = (B_0 u)_theta`, is linear with
+    ///   constant coefficients and solved in closed form: with `a = d_theta / m_theta`,
+    ///   `w_inf = (B_0 u)_theta / d_theta` and `delta = theta'_0 - w_inf`,
+    ///   `theta'(s) = w_inf + delta e^(-a s)` and
+    ///   `theta(s) = theta_0 + w_inf s + delta (1 - e^(-a s)) / a`;
+    /// - the translation, as the complex velocity `w = x' + i y'`, is
+    ///   `w' = -(d / m) w + i (c / m) theta'(s) w + e^(i theta(s)) F` with `F` the body-frame
+    ///   force `(B_0 u)_x + i (B_0 u)_y` over `m`. In the frame turned by
+    ///   `gamma Dtheta(s)`, `gamma = c / m`, `w = e^(i gamma Dtheta(s)) z`, the coupling drops
+    ///   out: `z' = -(d / m) z + e^(i theta_0) F e^(i (1 - gamma) Dtheta(s))`, a linear
+    ///   equation with a constant coefficient and a known forcing, and the position follows
+    ///   from `p' = e^(i gamma Dtheta(s)) z`. This pair is integrated by three-stage
+    ///   Gauss-Legendre collocation (order 6, A-stable), whose stage equations are linear
+    ///   with a matrix fixed by `h` and `d / m` alone ([`HeldGauss`] keeps its inverse).
+    ///
+    /// The heading is exact, the translation of order 6: on the paper's robot one step per
+    /// 10 ms sample gives the run's metrics within 1e-8 of RK4 at 0.1 ms (docs/simulator.md).
+    pub fn held_gauss_step(
+        &self,
+        c: &HeldGauss,
+        x: &SVector<f64, 6>,
+        u: &Vector3<f64>,
+    ) -> SVector<f64, 6> {
+        let body_u = self.model.body_input() * u; // B_0 u
+                                                  // The heading in closed form at the three nodes and the end.
+        let w_inf = body_u.z * c.inv_d_theta;
+        let delta = x[5] - w_inf;
+        let dtheta: [f64; 4] = core::array::from_fn(|i| w_inf * c.s[i] + delta * c.psi[i]);
+        let omega_h = w_inf + delta * c.decay_h;
+        // The translation: z' = lambda z + G g(s), p' = rho(s) z.
+        let (s0, c0) = x[2].sin_cos();
+        let (fx, fy) = (body_u.x * c.inv_m, body_u.y * c.inv_m);
+        let g_force = Complex::new(c0 * fx - s0 * fy, s0 * fx + c0 * fy); // e^(i theta_0) F
+        let turn = |angle: f64| {
+            let (s, cs) = small_sin_cos(angle);
+            Complex::new(cs, s)
+        };
+        let g: [Complex<f64>; 3] = core::array::from_fn(|i| turn(c.kappa * dtheta[i]));
+        let z0 = Complex::new(x[3], x[4]);
+        let mut p = Complex::new(x[0], x[1]);
+        let mut gsum = Complex::new(0.0, 0.0);
+        for (i, gi) in g.iter().enumerate() {
+            let qg = g[0] * c.q[i][0] + g[1] * c.q[i][1] + g[2] * c.q[i][2];
+            let stage = z0 * c.p1[i] + g_force * qg; // Z_i
+            p += turn(c.gamma * dtheta[i]) * stage * c.hb[i];
+            gsum += gi * c.end_g[i];
+        }
+        let z_h = z0 * c.end_z0 + g_force * gsum;
+        let w_h = turn(c.gamma * dtheta[3]) * z_h;
+        SVector::<f64, 6>::new(p.re, p.im, x[2] + dtheta[3], w_h.re, w_h.im, omega_h)
+    }
+}
+
+/// The coefficients of [`NominalPlant::held_gauss_step`] for one model and step length `h`:
+/// everything in the step that depends on them alone.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct HeldGauss {
+    h: f64,
+    /// The model's `m`, `m_theta`, `d`, `d_theta` and `c`, to tell whether these
+    /// coefficients are its.
+    key: [f64; 5],
+    /// `c_i h` for the three Gauss nodes, and `h`.
+    s: [f64; 4],
+    /// `(1 - e^(-a s)) / a` at those instants (`a = d_theta / m_theta`).
+    psi: [f64; 4],
+    /// `e^(-a h)`.
+    decay_h: f64,
+    inv_d_theta: f64,
+    inv_m: f64,
+    gamma: f64,
+    kappa: f64,
+    /// With `P = (I + (d / m) h A)^-1` (A the Gauss matrix): the stage values are
+    /// `Z = (P 1) z_0 + (h P A) g G`.
+    p1: [f64; 3],
+    q: [[f64; 3]; 3],
+    /// `h b_i`, the weights.
+    hb: [f64; 3],
+    /// `z(h) = end_z0 z_0 + (end_g . g) G`, from `z(h) = z_0 + h sum b_i (lambda Z_i + G g_i)`.
+    end_z0: f64,
+    end_g: [f64; 3],
+}
+
+impl HeldGauss {
+    /// The coefficients for `model` and the step length `h` (s).
+    pub fn new(model: &Model<f64>, h: f64) -> Self {
+        let (m, d) = (model.mass_diag(), model.damping_diag());
+        let lambda = -d.x / m.x;
+        let a = d.z / m.z;
+        let gamma = model.coriolis_coefficient() / m.x;
+        let r15 = 15f64.sqrt();
+        let nodes = [0.5 - r15 / 10.0, 0.5, 0.5 + r15 / 10.0];
+        let ga = Matrix3::new(
+            5.0 / 36.0,
+            2.0 / 9.0 - r15 / 15.0,
+            5.0 / 36.0 - r15 / 30.0,
+            5.0 / 36.0 + r15 / 24.0,
+            2.0 / 9.0,
+            5.0 / 36.0 - r15 / 24.0,
+            5.0 / 36.0 + r15 / 30.0,
+            2.0 / 9.0 + r15 / 15.0,
+            5.0 / 36.0,
+        );
+        let b = [5.0 / 18.0, 4.0 / 9.0, 5.0 / 18.0];
+        // I - h lambda A is invertible for every h lambda <= 0 (Gauss is A-stable); a
+        // non-finite model or step gives non-finite coefficients, which the run reports.
+        let pm = (Matrix3::identity() - ga * (h * lambda))
+            .try_inverse()
+            .unwrap_or(Matrix3::from_element(f64::NAN));
+        let qm = pm * ga * h;
+        let p1v = pm * Vector3::new(1.0, 1.0, 1.0);
+        let s = [nodes[0] * h, nodes[1] * h, nodes[2] * h, h];
+        let psi = s.map(|si| -(-a * si).exp_m1() / a);
+        let hb = b.map(|bi| h * bi);
+        let end_z0 = 1.0 + lambda * (hb[0] * p1v[0] + hb[1] * p1v[1] + hb[2] * p1v[2]);
+        let end_g: [f64; 3] = core::array::from_fn(|j| {
+            hb[j] + lambda * (hb[0] * qm[(0, j)] + hb[1] * qm[(1, j)] + hb[2] * qm[(2, j)])
+        });
+        HeldGauss {
+            h,
+            key: Self::key(model),
+            s,
+            psi,
+            decay_h: (-a * h).exp(),
+            inv_d_theta: 1.0 / d.z,
+            inv_m: 1.0 / m.x,
+            gamma,
+            kappa: 1.0 - gamma,
+            p1: [p1v[0], p1v[1], p1v[2]],
+            q: core::array::from_fn(|i| [qm[(i, 0)], qm[(i, 1)], qm[(i, 2)]]),
+            hb,
+            end_z0,
+            end_g,
+        }
+    }
+
+    /// The step length these coefficients are for, s.
+    pub fn step(&self) -> f64 {
+        self.h
+    }
+
+    /// True if these are the coefficients of `model` for a step of `h`: the same rates and
+    /// a step within 1e-12 relative (the sample grid's steps differ from the nominal one by
+    /// round-off; such a difference moves the state by less than its own round-off).
+    pub fn fits(&self, model: &Model<f64>, h: f64) -> bool {
+        self.key == Self::key(model) && (h - self.h).abs() <= 1e-12 * self.h
+    }
+
+    fn key(model: &Model<f64>) -> [f64; 5] {
+        let (m, d) = (model.mass_diag(), model.damping_diag());
+        [m.x, m.z, d.x, d.z, model.coriolis_coefficient()]
     }
 }
 

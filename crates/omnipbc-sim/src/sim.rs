@@ -30,7 +30,7 @@
 //! `output_interval` and integration also stops at every reference breakpoint.
 
 use crate::ode::{rk4_step, Dopri5, IntegrationError, OdeState};
-use crate::plant::Plant;
+use crate::plant::{HeldGauss, Plant};
 use nalgebra::Vector3;
 use omnipbc_core::{ControlOutput, Controller, Measurement, RefSample, Trajectory};
 
@@ -86,6 +86,13 @@ pub type VoltageLimit = omnipbc_core::VoltageLimit<f64>;
 pub enum Integrator {
     /// Classical RK4 with this step (s); intervals are split into whole sub-steps.
     Rk4 {
+        /// s.
+        step: f64,
+    },
+    /// The held-voltage integrator with this step (s), intervals split as for RK4: the
+    /// plant's [`Plant::held_step`] (nominal plant: the heading in closed form, the
+    /// translation by three-stage Gauss-Legendre collocation). Sampled control only.
+    HeldGauss {
         /// s.
         step: f64,
     },
@@ -341,8 +348,11 @@ pub struct Outcome<M> {
     pub stats: Stats,
 }
 
+// One per run, on the stack: the held-gauss coefficients inline rather than behind a Box.
+#[allow(clippy::large_enum_variant)]
 enum Stepper {
     Rk4 { step: f64 },
+    Held { step: f64, cache: Option<HeldGauss> },
     Dopri5(Dopri5),
 }
 
@@ -376,9 +386,15 @@ impl<P: Plant> Integrate<'_, P> {
         h: f64,
     ) -> P::State {
         let plant = self.plant;
-        if held && matches!(self.stepper, Stepper::Rk4 { .. }) {
-            self.stats.derivative_evaluations += 4;
-            return plant.rk4_held(t, x, mode, &u_of(t, x), h);
+        match &mut self.stepper {
+            Stepper::Rk4 { .. } if held => {
+                self.stats.derivative_evaluations += 4;
+                return plant.rk4_held(t, x, mode, &u_of(t, x), h);
+            }
+            Stepper::Held { cache, .. } if held => {
+                return plant.held_step(t, x, mode, &u_of(t, x), h, cache);
+            }
+            _ => {}
         }
         let evals = &mut self.stats.derivative_evaluations;
         let mut f = |tt: f64, xx: &P::State| {
@@ -387,7 +403,8 @@ impl<P: Plant> Integrate<'_, P> {
             plant.derivative(tt, xx, mode, &u)
         };
         match &self.stepper {
-            Stepper::Rk4 { .. } => rk4_step(&mut f, t, x, h),
+            // A voltage that is not held (validation refuses held-gauss there) takes RK4.
+            Stepper::Rk4 { .. } | Stepper::Held { .. } => rk4_step(&mut f, t, x, h),
             Stepper::Dopri5(_) => crate::ode::dopri5_step(&mut f, t, x, h).0,
         }
     }
@@ -409,7 +426,9 @@ impl<P: Plant> Integrate<'_, P> {
         let mut t = t0;
         let mut x = *x0;
         let n_rk4 = match self.stepper {
-            Stepper::Rk4 { step } => ((t1 - t0) / step - 1e-9).ceil().max(1.0),
+            Stepper::Rk4 { step } | Stepper::Held { step, .. } => {
+                ((t1 - t0) / step - 1e-9).ceil().max(1.0)
+            }
             Stepper::Dopri5(_) => 0.0,
         };
         let plant = self.plant;
@@ -452,7 +471,7 @@ impl<P: Plant> Integrate<'_, P> {
             checked = false;
             let mode_c = *mode;
             let (t_new, x_new) = match &mut self.stepper {
-                Stepper::Rk4 { .. } => {
+                Stepper::Rk4 { .. } | Stepper::Held { .. } => {
                     let target = if i >= n_rk4 {
                         t1
                     } else {
@@ -594,6 +613,7 @@ where
         let mut failure = None;
         let stepper = match cfg.integrator {
             Integrator::Rk4 { step } => Stepper::Rk4 { step },
+            Integrator::HeldGauss { step } => Stepper::Held { step, cache: None },
             Integrator::Dopri5 {
                 rtol,
                 atol,

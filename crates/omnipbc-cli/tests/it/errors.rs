@@ -281,7 +281,29 @@ fn text_cases() -> Vec<Case> {
             e("integrator = ", "integrator = \"euler\""),
             "plant.integrator",
             "found \"euler\"",
-            "one of \"rk4\", \"dopri5\"",
+            "one of \"rk4\", \"dopri5\", \"held-gauss\"",
+        ),
+        case(
+            "held-gauss-wheels",
+            edit(
+                &e("integrator = ", "integrator = \"held-gauss\""),
+                "model = \"nominal\"",
+                "model = \"wheels\"",
+            ),
+            "plant.integrator",
+            "found \"held-gauss\" with plant.model = \"wheels\"",
+            "\"rk4\" or \"dopri5\": held-gauss solves eq. (5) of the nominal plant only",
+        ),
+        case(
+            "held-gauss-continuous",
+            edit(
+                &e("integrator = ", "integrator = \"held-gauss\""),
+                "sample_time = ",
+                "sample_time = 0.0",
+            ),
+            "plant.integrator",
+            "found \"held-gauss\" with a continuous controller (no controller.sample_time)",
+            "\"rk4\" or \"dopri5\": held-gauss integrates a voltage held between samples",
         ),
         case(
             "unused-trajectory-key",

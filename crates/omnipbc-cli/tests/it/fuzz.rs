@@ -121,6 +121,7 @@ const KINDS: &[&str] = &[
     "wheels",
     "rk4",
     "dopri5",
+    "held-gauss",
     "average",
     "switched",
     "",
@@ -418,7 +419,7 @@ fn binary_on_mutated_scenarios_exits_0_1_or_2_and_leaves_nothing_behind_on_error
             // Only short runs here (the size limits themselves are tested in errors.rs).
             let row = s.controller.timing.row_interval();
             let steps = match s.plant.integrator {
-                Integrator::Rk4 { step } => s.duration / step,
+                Integrator::Rk4 { step } | Integrator::HeldGauss { step } => s.duration / step,
                 Integrator::Dopri5 { max_step, .. } => {
                     // The steps Dormand-Prince's stability alone forces (checks.rs).
                     let model = omnipbc_core::Model::new(s.robot).expect("validated");

@@ -223,6 +223,11 @@ pub fn skipped(s: &Scenario, model: &Model<f64>) -> Vec<Skipped> {
     } else {
         let (key, what) = match s.plant.integrator {
             Integrator::Rk4 { .. } => ("plant.step", "the RK4 stability check of the step"),
+            // Refused with a continuous controller; A-stable, so no check of its step.
+            Integrator::HeldGauss { .. } => (
+                "plant.integrator",
+                "no check of the held-gauss step (A-stable)",
+            ),
             Integrator::Dopri5 { .. } => (
                 "plant.integrator",
                 "the dopri5 step-count limit from the closed-loop poles",
@@ -284,7 +289,7 @@ fn size_limits(s: &Scenario, model: &Model<f64>) -> Result<(), Issue> {
             ),
         });
     }
-    if let Integrator::Rk4 { step } = s.plant.integrator {
+    if let Integrator::Rk4 { step } | Integrator::HeldGauss { step } = s.plant.integrator {
         let steps = s.duration / step;
         if steps > MAX_STEPS {
             return Err(Issue {

@@ -359,7 +359,7 @@ pub(super) fn plant(
         }
     };
     let integrator = match p.integrator.as_deref().unwrap_or("rk4") {
-        "rk4" => {
+        name @ ("rk4" | "held-gauss") => {
             ctx.absent(
                 "plant",
                 &[
@@ -367,10 +367,33 @@ pub(super) fn plant(
                     ("atol", p.atol.is_some()),
                     ("max_step", p.max_step.is_some()),
                 ],
-                "a value with integrator = \"rk4\"",
-                "no tolerance keys: they apply to integrator = \"dopri5\" (rk4 takes step)",
+                &format!("a value with integrator = \"{name}\""),
+                &format!(
+                    "no tolerance keys: they apply to integrator = \"dopri5\" ({name} takes step)"
+                ),
             )?;
-            let step = ctx.positive("plant.step", p.step.unwrap_or(DEFAULT_STEP))?;
+            let held = name == "held-gauss";
+            if held && !matches!(model, PlantModel::Nominal) {
+                return Err(ctx.invalid(
+                    "plant.integrator",
+                    "\"held-gauss\" with plant.model = \"wheels\"",
+                    "\"rk4\" or \"dopri5\": held-gauss solves eq. (5) of the nominal plant only",
+                ));
+            }
+            if held && !timing.is_sampled() {
+                return Err(ctx.invalid(
+                    "plant.integrator",
+                    "\"held-gauss\" with a continuous controller (no controller.sample_time)",
+                    "\"rk4\" or \"dopri5\": held-gauss integrates a voltage held between samples",
+                ));
+            }
+            // held-gauss: one step per sample unless the file asks for more.
+            let default = if held {
+                timing.row_interval()
+            } else {
+                DEFAULT_STEP
+            };
+            let step = ctx.positive("plant.step", p.step.unwrap_or(default))?;
             let grid = timing.row_interval();
             let ratio = grid / step;
             if ratio < 1.0 - 1e-9 || (ratio - ratio.round()).abs() > 1e-6 * ratio.max(1.0) {
@@ -385,8 +408,12 @@ pub(super) fn plant(
                     "a step that divides the sample time a whole number of times",
                 ));
             }
-            hardware::check_stiff_step(ctx, &model, step, robot)?;
-            Integrator::Rk4 { step }
+            if held {
+                Integrator::HeldGauss { step }
+            } else {
+                hardware::check_stiff_step(ctx, &model, step, robot)?;
+                Integrator::Rk4 { step }
+            }
         }
         "dopri5" => {
             if p.step.is_some() {
@@ -416,7 +443,7 @@ pub(super) fn plant(
             return Err(ctx.invalid(
                 "plant.integrator",
                 describe(&other),
-                "one of \"rk4\", \"dopri5\"",
+                "one of \"rk4\", \"dopri5\", \"held-gauss\"",
             ))
         }
     };

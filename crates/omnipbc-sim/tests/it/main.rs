@@ -11,6 +11,7 @@ mod contact_aware;
 mod controllers;
 mod delay;
 mod events;
+mod held_gauss;
 mod identify;
 mod kinds;
 mod layout;
