@@ -136,7 +136,7 @@ impl Plant for NominalPlant {
     ) -> Self::State {
         let m = &self.model;
         let body_u = m.body_input() * u; // B_0 u, constant over the step
-        let (s0, c0) = x[2].sin_cos();
+        let (s0, c0) = heading_sin_cos(x[2]);
         // Eq. (5) at a stage with velocity `v` whose heading is theta_0 + delta: sin and cos
         // of it from those of theta_0 by the angle-sum formulas, with sin(delta), cos(delta)
         // from their series. The pose enters eq. (5) only through the heading, so the stages'
@@ -181,8 +181,35 @@ impl Plant for NominalPlant {
         x.fixed_rows::<3>(3).into_owned()
     }
     fn acceleration(&self, _t: f64, x: &Self::State, _mode: (), u: &Vector3<f64>) -> Vector3<f64> {
-        self.model.acceleration(&self.pose(x), &self.velocity(x), u)
+        // Model::acceleration (eq. 5), with the heading's sin_cos shared with the step that
+        // starts from the same state.
+        let (s, c) = heading_sin_cos(x[2]);
+        let m = &self.model;
+        m.acceleration_rotated(s, c, &self.velocity(x), &(m.body_input() * u))
     }
+}
+
+/// `theta.sin_cos()`, remembered for the last `theta` on this thread. In a sampled run the
+/// simulator asks for the nominal plant's acceleration at `(t_k, x_k)` (the row) and then
+/// steps from the same `x_k`: one `sin_cos` serves both. The memory is keyed by the exact
+/// bits, so the result is always `theta.sin_cos()` itself.
+#[inline]
+fn heading_sin_cos(theta: f64) -> (f64, f64) {
+    use core::cell::Cell;
+    thread_local! {
+        // sin_cos(+0.0) = (0, 1) exactly.
+        static LAST: Cell<(u64, f64, f64)> = const { Cell::new((0, 0.0, 1.0)) };
+    }
+    LAST.with(|last| {
+        let (bits, s, c) = last.get();
+        if bits == theta.to_bits() {
+            (s, c)
+        } else {
+            let (s, c) = theta.sin_cos();
+            last.set((theta.to_bits(), s, c));
+            (s, c)
+        }
+    })
 }
 
 impl NominalPlant {
@@ -221,13 +248,10 @@ impl NominalPlant {
         let dtheta: [f64; 4] = core::array::from_fn(|i| w_inf * c.s[i] + delta * c.psi[i]);
         let omega_h = w_inf + delta * c.decay_h;
         // The translation: z' = lambda z + G g(s), p' = rho(s) z.
-        let (s0, c0) = x[2].sin_cos();
+        let (s0, c0) = heading_sin_cos(x[2]);
         let (fx, fy) = (body_u.x * c.inv_m, body_u.y * c.inv_m);
         let g_force = Complex::new(c0 * fx - s0 * fy, s0 * fx + c0 * fy); // e^(i theta_0) F
-        let turn = |angle: f64| {
-            let (s, cs) = small_sin_cos(angle);
-            Complex::new(cs, s)
-        };
+        let turn = rotation;
         let g: [Complex<f64>; 3] = core::array::from_fn(|i| turn(c.kappa * dtheta[i]));
         let z0 = Complex::new(x[3], x[4]);
         let mut p = Complex::new(x[0], x[1]);
@@ -242,6 +266,21 @@ impl NominalPlant {
         let w_h = turn(c.gamma * dtheta[3]) * z_h;
         SVector::<f64, 6>::new(p.re, p.im, x[2] + dtheta[3], w_h.re, w_h.im, omega_h)
     }
+}
+
+/// `e^(i d) = cos d + i sin d`. For `|d| <= 0.01` rad (every rotation of a held-gauss step
+/// below 1 rad/s at 10 ms) from the Taylor series to `d^7` and `d^8` in Horner form, whose
+/// remainders are below `d^9 / 9! < 3e-24`; else from `sin_cos`.
+#[inline]
+fn rotation(d: f64) -> Complex<f64> {
+    if d.abs() > 0.01 {
+        let (s, c) = d.sin_cos();
+        return Complex::new(c, s);
+    }
+    let d2 = d * d;
+    let sin = d * (1.0 + d2 * (-1.0 / 6.0 + d2 * (1.0 / 120.0 + d2 * (-1.0 / 5040.0))));
+    let cos = 1.0 + d2 * (-0.5 + d2 * (1.0 / 24.0 + d2 * (-1.0 / 720.0 + d2 * (1.0 / 40320.0))));
+    Complex::new(cos, sin)
 }
 
 /// The coefficients of [`NominalPlant::held_gauss_step`] for one model and step length `h`:

@@ -227,6 +227,9 @@ impl DelayLine {
     /// sample (`first = u_{k-whole-1}` on `[t_k, t_k + fraction)`, `second = u_{k-whole}`
     /// after), else `(u_{k-whole}, None)` for the whole interval.
     fn push(&mut self, u: Vector3<f64>) -> (Vector3<f64>, Option<(f64, Vector3<f64>)>) {
+        if self.whole == 0 && self.fraction == 0.0 {
+            return (u, None); // no delay: nothing is queued
+        }
         self.queue.push_back(u);
         while self.queue.len() > self.whole + 2 {
             self.queue.pop_front();
@@ -765,7 +768,13 @@ fn divergence(
     {
         return Some("the state or the voltage became non-finite (NaN or infinity)".into());
     }
-    let dist = (q.x - r.q.x).hypot(q.y - r.q.y);
+    let (ex, ey) = (q.x - r.q.x, q.y - r.q.y);
+    // hypot only near or past the limit: the decision is hypot's, at a fraction of the cost.
+    let dist = if ex * ex + ey * ey > 0.98 * cfg.max_distance * cfg.max_distance {
+        ex.hypot(ey)
+    } else {
+        0.0
+    };
     if dist > cfg.max_distance {
         return Some(format!(
             "the state diverged: the translation error hypot(e_x, e_y) reached {dist:.3e} m (limit {:.3e} m)",
