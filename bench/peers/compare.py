@@ -6,7 +6,8 @@ For each scenario it
 - times omnipbc as a sweep of identical runs on one thread without plots (wall time divided
   by the number of runs; median over `--repeat` sweeps) and as one whole `omnipbc run ...
   --no-plots` process (median over `--process-runs`);
-- times each peer in this process (time.perf_counter; median over `--repeat`);
+- times each peer in this process (time.perf_counter; median over `--repeat`), each repeat
+  right after one of omnipbc's sweeps, so that both sides of a ratio share the machine's state;
 - compares the peer's metrics with omnipbc's metrics.json: every contract metric at the top
   level and in every window, with a tolerance per peer; for the switched plant also the number
   of contact switches, the switches per wheel and their instants.
@@ -362,14 +363,23 @@ def _timed_process(cmd: list[str]) -> tuple[float, float]:
 
 
 def time_omnipbc(
-    binary: str, file: str, sc: scn.Scenario, args, work: Path, timed: dict | None = None
+    binary: str,
+    file: str,
+    sc: scn.Scenario,
+    args,
+    work: Path,
+    timed: dict | None = None,
+    between=None,
 ) -> dict:
     """Times `omnipbc sweep` (identical runs, one thread, no plots) and `omnipbc run`.
 
     The sweep runs `timed["file"]` (the scenario at the step chosen for equal accuracy, see
     choose_step), or `file` itself without `timed`; `omnipbc run` always runs `file` as it
-    is. Returns the timings and the metrics.json of that run. The sweep's rows must all
-    equal the metrics of its scenario (the runs are identical), else RuntimeError.
+    is. `between(i)`, if given, runs after the i-th sweep: the peers' i-th repeat, so that
+    both sides of a ratio see the machine as it was at the same time (a shared machine's
+    speed drifts over minutes). Returns the timings and the metrics.json of that run. The
+    sweep's rows must all equal the metrics of its scenario (the runs are identical), else
+    RuntimeError.
     """
     sweep_file = timed["file"] if timed and timed["equal_accuracy"] else file
     kp0 = sc.kp[0]
@@ -392,6 +402,8 @@ def time_omnipbc(
         )
         sweep_walls.append(wall / args.sweep_runs)
         sweep_cpus.append(cpu / args.sweep_runs)
+        if between is not None:
+            between(i)
     run_walls, run_cpus = [], []
     for i in range(args.process_runs):
         out = work / f"{sc.name}-run-{i}"
@@ -424,21 +436,40 @@ def time_omnipbc(
     }
 
 
-def time_peer(peer: Peer, sc: scn.Scenario, repeat: int) -> dict:
-    """Runs the peer `repeat` times in this process; median wall and CPU time, and its metrics."""
-    module = __import__(peer.module)
-    walls, cpus, result = [], [], None
-    for _ in range(repeat):
-        c0, w0 = time.process_time(), time.perf_counter()
-        result = module.run(sc)
-        walls.append(time.perf_counter() - w0)
-        cpus.append(time.process_time() - c0)
-    return {
-        "time_s": statistics.median(walls),
-        "time_all_s": walls,
-        "cpu_s": statistics.median(cpus),
-        "metrics": result,
-    }
+class PeerError(Exception):
+    """A peer failed (or refused the scenario) while it was being timed."""
+
+    def __init__(self, peer: Peer, err: Exception):
+        super().__init__(str(err))
+        self.peer = peer
+
+
+class PeerTimes:
+    """The repeats of one peer in this process: wall and CPU times, and its metrics."""
+
+    def __init__(self, peer: Peer, sc: scn.Scenario):
+        self.peer, self.sc = peer, sc
+        self.module = __import__(peer.module)
+        self.walls, self.cpus, self.result = [], [], None
+
+    def once(self) -> None:
+        """One timed run of the peer; PeerError if it fails."""
+        try:
+            c0, w0 = time.process_time(), time.perf_counter()
+            self.result = self.module.run(self.sc)
+            self.walls.append(time.perf_counter() - w0)
+            self.cpus.append(time.process_time() - c0)
+        except (scn.ScenarioError, RuntimeError) as err:
+            raise PeerError(self.peer, err) from err
+
+    def summary(self) -> dict:
+        """Median wall and CPU time of the repeats, every wall time, and the metrics."""
+        return {
+            "time_s": statistics.median(self.walls),
+            "time_all_s": self.walls,
+            "cpu_s": statistics.median(self.cpus),
+            "metrics": self.result,
+        }
 
 
 def versions() -> dict:
@@ -554,12 +585,21 @@ def main(argv: list[str]) -> int:
             except scn.ScenarioError as err:
                 print(f"compare.py: {err}", file=sys.stderr)
                 return 2
-            print(f"== {case.file}: omnipbc", file=sys.stderr)
+            print(f"== {case.file}: omnipbc and {len(case.peers)} peer(s)", file=sys.stderr)
+            peer_times = [PeerTimes(peer, sc) for peer in case.peers]
+
+            def between(_i: int, peer_times=peer_times) -> None:
+                for pt in peer_times:
+                    pt.once()
+
             try:
                 timed = None
                 if args.step == "auto":
                     timed = choose_step(args.omnipbc, file, sc, Path(tmp))
-                o = time_omnipbc(args.omnipbc, file, sc, args, Path(tmp), timed)
+                o = time_omnipbc(args.omnipbc, file, sc, args, Path(tmp), timed, between)
+            except PeerError as err:
+                print(f"compare.py: {err.peer.name} on {case.file}: {err}", file=sys.stderr)
+                return 1
             except (RuntimeError, OSError, ValueError, KeyError) as err:
                 print(f"compare.py: omnipbc on {case.file}: {err}", file=sys.stderr)
                 return 1
@@ -570,13 +610,8 @@ def main(argv: list[str]) -> int:
                 "step_choice": timed,
                 "peers": [],
             }
-            for peer in case.peers:
-                print(f"== {case.file}: {peer.name}", file=sys.stderr)
-                try:
-                    p = time_peer(peer, sc, args.repeat)
-                except (scn.ScenarioError, RuntimeError) as err:
-                    print(f"compare.py: {peer.name} on {case.file}: {err}", file=sys.stderr)
-                    return 1
+            for peer, pt in zip(case.peers, peer_times):
+                p = pt.summary()
                 agreement = compare_metrics(o["metrics"], p["metrics"], peer.tolerance)
                 # Equal accuracy of the timed runs: against an accurate peer, the headline
                 # metrics of the swept scenario (its chosen step) within EQUAL_ACCURACY_REL.

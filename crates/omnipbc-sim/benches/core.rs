@@ -1,5 +1,5 @@
 //! Benchmarks: one controller update (f32, f64); the nominal and the per-wheel plant's
-//! derivative and RK4 step; the paper's nominal and switched scenarios end to end (the run,
+//! derivative and RK4 step, the nominal held-gauss step; the paper's nominal and switched scenarios end to end (the run,
 //! its checks, its CSV); a sweep's throughput. Method and numbers: BENCHMARKS.md.
 #![allow(clippy::unwrap_used)] // benchmark setup on fixed inputs
 
@@ -56,8 +56,23 @@ fn plant(c: &mut Criterion) {
             rk4_step(&mut f, 0.0, black_box(&x), 1e-3)
         })
     });
+    // The heading changes every iteration, so that its sin_cos is never the one the plant
+    // remembers from the last call (in a run, the row's acceleration has computed it).
+    let mut xr = x;
     c.bench_function("rk4_held_nominal", |b| {
-        b.iter(|| plant.rk4_held(0.0, black_box(&x), (), black_box(&u), 1e-3))
+        b.iter(|| {
+            xr[2] += 1e-9;
+            plant.rk4_held(0.0, black_box(&xr), (), black_box(&u), 1e-3)
+        })
+    });
+    // The held-voltage step over a whole 10 ms sample (the coefficients already built).
+    let coefficients = omnipbc_sim::plant::HeldGauss::new(&plant.model, 0.01);
+    let mut xg = x;
+    c.bench_function("held_gauss_step_nominal_10ms", |b| {
+        b.iter(|| {
+            xg[2] += 1e-9;
+            plant.held_gauss_step(black_box(&coefficients), black_box(&xg), black_box(&u))
+        })
     });
     // The per-wheel plant of the switched paper scenario.
     let s = load("paper-circle.toml");
@@ -83,8 +98,17 @@ fn load(name: &str) -> Scenario {
 fn scenario(c: &mut Criterion) {
     let nominal = load("paper-circle-nominal.toml");
     let switched = load("paper-circle.toml");
+    let mut held = nominal.clone();
+    held.plant.integrator = omnipbc_sim::scenario::Integrator::HeldGauss { step: 0.01 };
     let mut g = c.benchmark_group("scenario");
     g.sample_size(20);
+    // The same run with integrator = "held-gauss", one step per sample.
+    g.bench_function("paper_circle_nominal_30s_held_gauss", |b| {
+        b.iter(|| omnipbc_sim::report::run(black_box(&held)))
+    });
+    g.bench_function("paper_circle_nominal_30s_held_gauss_with_checks", |b| {
+        b.iter(|| omnipbc_sim::report::run(black_box(&held)).metrics())
+    });
     // The simulation with the per-row eq. (12) and passivity samples (`report::run`).
     g.bench_function("paper_circle_nominal_30s", |b| {
         b.iter(|| omnipbc_sim::report::run(black_box(&nominal)))
