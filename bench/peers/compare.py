@@ -317,7 +317,14 @@ def choose_step(binary: str, file: str, sc: scn.Scenario, work: Path) -> dict:
         return path, json.loads((out / "metrics.json").read_text())
 
     for i, (method, h) in enumerate(step_candidates(sc)):
-        path, coarse = metrics_at(method, h, f"{i}")
+        try:
+            path, coarse = metrics_at(method, h, f"{i}")
+        except RuntimeError as err:
+            # A binary from before held-gauss refuses the key (exit 2): time it with RK4.
+            if method == "rk4" or "plant.integrator" not in str(err):
+                raise
+            tried.append({"integrator": method, "step_s": h, "ok": False, "refused": str(err)})
+            continue
         _, fine = metrics_at(method, h / 10.0, f"{i}-fine")
         diffs = headline_differences(coarse, fine)
         ok = all(d <= EQUAL_ACCURACY_REL for d in diffs.values())
@@ -491,7 +498,8 @@ def table(report: dict) -> str:
     """The report as a Markdown table (one row per peer)."""
     lines = [
         "| scenario | peer | omnipbc step timed (rel. diff to step / 10) | omnipbc per run "
-        "(sweep) | omnipbc `run` process | peer | ratio (CPU ratio) | claim | rel. diff "
+        "(sweep) | omnipbc `run` process | peer | ratio (CPU ratio; median of the repeats' "
+        "own ratios) | claim | rel. diff "
         "max_translation / max_heading: at the file's step; at the timed step | worst rel. diff "
         "(metrics >= 1e-6) | agree |",
         "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
@@ -500,7 +508,7 @@ def table(report: dict) -> str:
         o = case["omnipbc"]
         choice = case.get("step_choice")
         step = f"{o['sweep_integrator']} {o['sweep_step_s'] * 1e3:g} ms"
-        if choice and choice["tried"]:
+        if choice and choice["tried"] and "rel_diff" in choice["tried"][-1]:
             last = choice["tried"][-1]
             d = last["rel_diff"]
             step += f" ({d[HEADLINE_KEYS[0]]:.1e} / {d[HEADLINE_KEYS[1]]:.1e})"
@@ -512,7 +520,8 @@ def table(report: dict) -> str:
             lines.append(
                 f"| {case['scenario']} | {p['peer']} | {step} | {_fmt_time(o['sweep_per_run_s'])} | "
                 f"{_fmt_time(o['run_process_s'])} | {_fmt_time(p['time_s'])} | "
-                f"{p['ratio']:.0f}x ({p['cpu_ratio']:.0f}x) | {claim} | "
+                f"{p['ratio']:.0f}x ({p['cpu_ratio']:.0f}x; "
+                f"{statistics.median(p['paired_ratios']):.0f}x) | {claim} | "
                 f"{rel[HEADLINE_KEYS[0]]:.1e} / {rel[HEADLINE_KEYS[1]]:.1e}; "
                 f"{timed[HEADLINE_KEYS[0]]:.1e} / {timed[HEADLINE_KEYS[1]]:.1e} | {worst:.1e} | "
                 f"{'yes' if p['agreement']['agree'] else 'NO'} |"
@@ -633,6 +642,10 @@ def main(argv: list[str]) -> int:
                         "time_all_s": p["time_all_s"],
                         "cpu_s": p["cpu_s"],
                         "ratio": ratio,
+                        # Each repeat's peer time over the sweep just before it.
+                        "paired_ratios": [
+                            a / b for a, b in zip(p["time_all_s"], o["sweep_per_run_all_s"])
+                        ],
                         "cpu_ratio": p["cpu_s"] / o["sweep_per_run_cpu_s"],
                         "ratio_vs_process": p["time_s"] / o["run_process_s"],
                         "claim": peer.claim,

@@ -336,6 +336,10 @@ out.mkdir(parents=True)
 plant = tomllib.loads(pathlib.Path(args[1]).read_text())["plant"]
 step = plant["step"]
 if plant.get("integrator", "rk4") == "held-gauss":
+    if os.environ["FAKE_KG"] == "refuse":  # a binary from before held-gauss
+        print('error: s.toml: plant.integrator: found "held-gauss", expected one of '
+              '"rk4", "dopri5"', file=sys.stderr)
+        sys.exit(2)
     value = 1.0 + float(os.environ["FAKE_KG"]) * step**6
 else:
     value = 1.0 + float(os.environ["FAKE_K"]) * step**4
@@ -351,9 +355,9 @@ class StepChoiceTest(unittest.TestCase):
         self.dir, self.work, self.binary = stand_in(self, FAKE_STEPPED, "step")
         self.sc = scn.load(str(NOMINAL))
 
-    def choose(self, k: float, k_gauss: float = 1e30) -> dict:
+    def choose(self, k: float, k_gauss: float | str = 1e30) -> dict:
         os.environ["FAKE_K"] = repr(k)
-        os.environ["FAKE_KG"] = repr(k_gauss)
+        os.environ["FAKE_KG"] = k_gauss if isinstance(k_gauss, str) else repr(k_gauss)
         try:
             return compare.choose_step(str(self.binary), str(NOMINAL), self.sc, self.work)
         finally:
@@ -389,6 +393,12 @@ class StepChoiceTest(unittest.TestCase):
         self.assertEqual((choice["integrator"], choice["step_s"]), ("held-gauss", 0.01))
         self.assertEqual([t["integrator"] for t in choice["tried"]], ["held-gauss"])
         self.assertIn('integrator = "held-gauss"', Path(choice["file"]).read_text())
+
+    def test_a_binary_without_held_gauss_is_timed_with_rk4(self):
+        choice = self.choose(1e3, "refuse")
+        self.assertEqual((choice["integrator"], choice["step_s"]), ("rk4", 0.005))
+        refused = [t for t in choice["tried"] if "refused" in t]
+        self.assertEqual([t["integrator"] for t in refused], ["held-gauss"] * 5)
 
     def test_no_step_within_the_accuracy_falls_back_to_the_files(self):
         choice = self.choose(1e12)

@@ -168,8 +168,9 @@ impl Plant for NominalPlant {
         h: f64,
         cache: &mut Option<HeldGauss>,
     ) -> Self::State {
+        // The coefficients are rebuilt only for another step length or model.
         if !matches!(cache, Some(c) if c.fits(&self.model, h)) {
-            *cache = Some(HeldGauss::new(&self.model, h));
+            *cache = None;
         }
         let c = cache.get_or_insert_with(|| HeldGauss::new(&self.model, h));
         self.held_gauss_step(c, x, u)
@@ -234,7 +235,8 @@ impl NominalPlant {
     ///   with a matrix fixed by `h` and `d / m` alone ([`HeldGauss`] keeps its inverse).
     ///
     /// The heading is exact, the translation of order 6: on the paper's robot one step per
-    /// 10 ms sample gives the run's metrics within 1e-8 of RK4 at 0.1 ms (docs/simulator.md).
+    /// 10 ms sample gives the run's metrics within 1.2e-9 of RK4 at 0.1 ms
+    /// (docs/simulator.md).
     pub fn held_gauss_step(
         &self,
         c: &HeldGauss,

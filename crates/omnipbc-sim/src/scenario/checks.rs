@@ -223,10 +223,10 @@ pub fn skipped(s: &Scenario, model: &Model<f64>) -> Vec<Skipped> {
     } else {
         let (key, what) = match s.plant.integrator {
             Integrator::Rk4 { .. } => ("plant.step", "the RK4 stability check of the step"),
-            // Refused with a continuous controller; A-stable, so no check of its step.
+            // Refused with a continuous controller; A-stable, it has no step check.
             Integrator::HeldGauss { .. } => (
                 "plant.integrator",
-                "no check of the held-gauss step (A-stable)",
+                "the held-gauss step's check (it has none: A-stable)",
             ),
             Integrator::Dopri5 { .. } => (
                 "plant.integrator",
