@@ -47,6 +47,20 @@ fn the_nominal_loop_allocates_nothing_per_sample_or_step() {
     assert!(long <= 16, "{long} allocations for the whole run");
 }
 
+#[test]
+fn the_held_gauss_loop_allocates_nothing_per_sample_or_step() {
+    let held = |seconds| {
+        let mut s = scenario("paper-circle-nominal.toml", seconds);
+        s.plant.integrator = omnipbc_sim::scenario::Integrator::HeldGauss { step: 0.01 };
+        s
+    };
+    let (short, rows_short) = allocations_of_run(&held(2.0));
+    let (long, rows_long) = allocations_of_run(&held(30.0));
+    assert_eq!((rows_short, rows_long), (201, 3001));
+    assert_eq!(short, long, "allocations at 2 s {short}, at 30 s {long}");
+    assert!(long <= 16, "{long} allocations for the whole run");
+}
+
 /// The allocations of the simulator's loop alone on the per-wheel plant of `s`, and the
 /// number of events it located.
 fn allocations_of_wheels_loop(s: &Scenario) -> (u64, usize) {
