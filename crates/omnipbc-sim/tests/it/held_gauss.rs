@@ -197,3 +197,44 @@ fn held_gauss_is_refused_where_it_does_not_apply() {
     assert_eq!(key, "plant.rtol", "{msg}");
     assert!(msg.contains("held-gauss takes step"), "{msg}");
 }
+
+proptest::proptest! {
+    #![proptest_config(proptest::prelude::ProptestConfig::with_cases(200))]
+    /// Over random states, voltages and steps up to one 10 ms sample: the heading to
+    /// round-off, the translation within the bound of its stability function. Gauss' (3, 3)
+    /// Pade approximant of e^z is off by (3!)^2 / (6! 7!) |z|^7 <= 3.2e-8 at |z| = (d / m) h
+    /// <= 0.44, applied to the velocity's transient, whose size is at most |v_0| + |v_inf|
+    /// (v_inf: the held voltage's steady speed, |B_0 u| / d); the bound allows three times
+    /// that, and h times it in the position.
+    #[test]
+    fn the_held_gauss_step_follows_eq_5(
+        q in proptest::prelude::prop::array::uniform3(-10.0f64..10.0),
+        v in proptest::prelude::prop::array::uniform3(-1.0f64..1.0),
+        u in proptest::prelude::prop::array::uniform3(-24.0f64..24.0),
+        h in 1e-4f64..0.01,
+    ) {
+        let p = plant();
+        let x = State::new(q[0], q[1], q[2], v[0], v[1], v[2]);
+        let u = Vector3::from(u);
+        let y = p.held_step(0.0, &x, (), &u, h, &mut None);
+        let r = fine(&p, &x, &u, h, 2000);
+        let body = p.model.body_input() * u;
+        let d = p.model.damping_diag();
+        let transient = v[0].hypot(v[1]) + body.x.hypot(body.y) / d.x;
+        let speed_bound = 1e-7 * transient + 1e-13;
+        proptest::prop_assert!((y[2] - r[2]).abs() <= 1e-13 * (1.0 + r[2].abs()));
+        proptest::prop_assert!((y[5] - r[5]).abs() <= 1e-12 * (1.0 + r[5].abs()));
+        for i in [3, 4] {
+            proptest::prop_assert!(
+                (y[i] - r[i]).abs() <= speed_bound,
+                "velocity {}: {} vs {} (bound {:e})", i, y[i], r[i], speed_bound
+            );
+        }
+        for i in [0, 1] {
+            proptest::prop_assert!(
+                (y[i] - r[i]).abs() <= speed_bound * h + 1e-14 * (1.0 + r[i].abs()),
+                "position {}: {} vs {}", i, y[i], r[i]
+            );
+        }
+    }
+}
