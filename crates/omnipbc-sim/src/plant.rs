@@ -372,9 +372,12 @@ impl HeldGauss {
         self.h
     }
 
-    /// True if these are the coefficients of `model` for a step of `h`: the same rates and
-    /// a step within 1e-12 relative (the sample grid's steps differ from the nominal one by
-    /// round-off; such a difference moves the state by less than its own round-off).
+    /// True if these are the coefficients of `model` for a step of `h`: the same model
+    /// parameters and a step within 1e-12 relative. A step of the sample grid, `t_k+1 - t_k`
+    /// from times up to the run's duration, differs from the nominal step by the times'
+    /// round-off (a few units in the last place of `t`, 4e-13 of a 10 ms step at t = 30 s);
+    /// such a step is taken with the nominal step's coefficients, the length the grid stands
+    /// for.
     pub fn fits(&self, model: &Model<f64>, h: f64) -> bool {
         self.key == Self::key(model) && (h - self.h).abs() <= 1e-12 * self.h
     }
