@@ -191,11 +191,12 @@ impl Plant for NominalPlant {
 }
 
 /// `theta.sin_cos()`, remembered for the last `theta` on this thread. In a sampled run the
-/// simulator asks for the nominal plant's acceleration at `(t_k, x_k)` (the row) and then
-/// steps from the same `x_k`: one `sin_cos` serves both. The memory is keyed by the exact
-/// bits, so the result is always `theta.sin_cos()` itself.
+/// simulator asks for the plant's acceleration at `(t_k, x_k)` (the row) and then steps from
+/// the same `x_k`, and an event's trial steps all start from the same state: one `sin_cos`
+/// serves them (the nominal plant, and the per-wheel plant without its optional physics).
+/// The memory is keyed by the exact bits, so the result is always `theta.sin_cos()` itself.
 #[inline]
-fn heading_sin_cos(theta: f64) -> (f64, f64) {
+pub(crate) fn heading_sin_cos(theta: f64) -> (f64, f64) {
     use core::cell::Cell;
     thread_local! {
         // sin_cos(+0.0) = (0, 1) exactly.

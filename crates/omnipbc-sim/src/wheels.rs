@@ -42,7 +42,7 @@
 //! ```
 
 use crate::ode::rk4_step;
-use crate::plant::{stage_sin_cos, Plant};
+use crate::plant::{heading_sin_cos, stage_sin_cos, Plant};
 use nalgebra::{Matrix3, SVector, Vector3};
 use omnipbc_core::Model;
 
@@ -1000,7 +1000,7 @@ impl Plant for WheelsPlant {
         }
         let k = mode.contact.0 as usize & 7;
         let drive = self.drive[k] * u; // constant over the step
-        let (s0, c0) = x[THETA].sin_cos();
+        let (s0, c0) = heading_sin_cos(x[THETA]);
         // At a stage with world velocity `qd` and heading theta_0 + delta: q'' and phi'.
         let stage = |qd: &Vector3<f64>, delta: f64| -> (Vector3<f64>, Vector3<f64>) {
             let (s, c) = stage_sin_cos(s0, c0, delta);
@@ -1045,7 +1045,9 @@ impl Plant for WheelsPlant {
             let qd = Vector3::new(x[VELOCITY], x[VELOCITY + 1], x[THETA_DOT]);
             let k = mode.contact.0 as usize & 7;
             let drive = self.drive[k] * u;
-            return self.plain_derivative(k, x[THETA].sin_cos(), &qd, &drive).0;
+            return self
+                .plain_derivative(k, heading_sin_cos(x[THETA]), &qd, &drive)
+                .0;
         }
         self.derivative(t, x, mode, u)
             .fixed_rows::<3>(VELOCITY)
