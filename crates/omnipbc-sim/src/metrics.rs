@@ -45,36 +45,80 @@ pub struct ErrorMetrics {
 
 /// Metrics over the records with `start <= t <= end` (both ends included; a tolerance of
 /// 1e-9 s absorbs the rounding of `k * sample_time`). `None` if no sample falls inside.
+/// For several windows of one run, [`ErrorRows`] forms each row's errors once.
 pub fn error_metrics(records: &[Record], start: f64, end: f64) -> Option<ErrorMetrics> {
+    let (first, past) = window_rows(records, start, end);
+    ErrorRows::new(&records[first..past]).window(start, end)
+}
+
+/// The rows `first..past` with `start <= t <= end` (the rows are in time order: a window is
+/// one slice of them).
+fn window_rows(records: &[Record], start: f64, end: f64) -> (usize, usize) {
     let tol = 1e-9;
-    // The rows are in time order: the window is one slice of them.
     let first = records.partition_point(|r| r.t < start - tol);
     let past = first + records[first..].partition_point(|r| r.t <= end + tol);
-    let inside = &records[first..past];
-    let last = inside.last()?;
-    let n = inside.len() as f64;
-    let (mut max_tr, mut sum_tr2, mut max_h, mut sum_h2, mut max_u) =
-        (0.0f64, 0.0, 0.0f64, 0.0, 0.0f64);
-    for r in inside {
-        let e = tracking_error(r);
-        let tr = e.x.hypot(e.y);
-        max_tr = max_tr.max(tr);
-        sum_tr2 += tr * tr;
-        max_h = max_h.max(e.z.abs());
-        sum_h2 += e.z * e.z;
-        max_u = max_u.max(r.u.amax());
+    (first, past)
+}
+
+/// Each row's tracking errors, formed once for the metrics of any number of windows: the
+/// translation error `hypot(e_x, e_y)`, the wrapped heading error and the largest `|u_i|`.
+pub struct ErrorRows<'a> {
+    records: &'a [Record],
+    translation: Vec<f64>,
+    heading: Vec<f64>,
+    voltage: Vec<f64>,
+}
+
+impl<'a> ErrorRows<'a> {
+    /// The errors of every row of `records`.
+    pub fn new(records: &'a [Record]) -> Self {
+        let (mut translation, mut heading, mut voltage) = (
+            Vec::with_capacity(records.len()),
+            Vec::with_capacity(records.len()),
+            Vec::with_capacity(records.len()),
+        );
+        for r in records {
+            let e = tracking_error(r);
+            translation.push(e.x.hypot(e.y));
+            heading.push(e.z);
+            voltage.push(r.u.amax());
+        }
+        ErrorRows {
+            records,
+            translation,
+            heading,
+            voltage,
+        }
     }
-    let e_last = tracking_error(last);
-    Some(ErrorMetrics {
-        max_translation_error_m: max_tr,
-        rms_translation_error_m: (sum_tr2 / n).sqrt(),
-        max_heading_error_rad: max_h,
-        rms_heading_error_rad: (sum_h2 / n).sqrt(),
-        final_translation_error_m: e_last.x.hypot(e_last.y),
-        final_heading_error_rad: e_last.z.abs(),
-        max_abs_voltage_v: max_u,
-        samples: inside.len(),
-    })
+
+    /// The metrics over the rows with `start <= t <= end`, as [`error_metrics`].
+    pub fn window(&self, start: f64, end: f64) -> Option<ErrorMetrics> {
+        let (first, past) = window_rows(self.records, start, end);
+        if first == past {
+            return None;
+        }
+        let n = (past - first) as f64;
+        let (mut max_tr, mut sum_tr2, mut max_h, mut sum_h2, mut max_u) =
+            (0.0f64, 0.0, 0.0f64, 0.0, 0.0f64);
+        for k in first..past {
+            let (tr, eh) = (self.translation[k], self.heading[k]);
+            max_tr = max_tr.max(tr);
+            sum_tr2 += tr * tr;
+            max_h = max_h.max(eh.abs());
+            sum_h2 += eh * eh;
+            max_u = max_u.max(self.voltage[k]);
+        }
+        Some(ErrorMetrics {
+            max_translation_error_m: max_tr,
+            rms_translation_error_m: (sum_tr2 / n).sqrt(),
+            max_heading_error_rad: max_h,
+            rms_heading_error_rad: (sum_h2 / n).sqrt(),
+            final_translation_error_m: self.translation[past - 1],
+            final_heading_error_rad: self.heading[past - 1].abs(),
+            max_abs_voltage_v: max_u,
+            samples: past - first,
+        })
+    }
 }
 
 /// Eq. (12) along a run, per sample: `V`, its rate from the identity `-e'^T (D + K_d) e'`, and

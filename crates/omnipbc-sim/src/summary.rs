@@ -179,7 +179,8 @@ impl Run {
             samples: 0,
         };
         let hp = high_pass(&self.records, RIPPLE_CUTOFF_HZ);
-        let whole = metrics::error_metrics(&self.records, 0.0, end).unwrap_or(empty);
+        let errors = metrics::ErrorRows::new(&self.records);
+        let whole = errors.window(0.0, end).unwrap_or(empty);
         let windows = self
             .scenario
             .windows
@@ -187,7 +188,7 @@ impl Run {
             .map(|w| WindowSummary {
                 start: w[0],
                 end: w[1],
-                metrics: metrics::error_metrics(&self.records, w[0], w[1]).unwrap_or(empty),
+                metrics: errors.window(w[0], w[1]).unwrap_or(empty),
                 voltage: VoltageMetrics::over(&self.records, &hp, w[0], w[1]),
             })
             .collect();
