@@ -137,26 +137,17 @@ impl Plant for NominalPlant {
         let m = &self.model;
         let body_u = m.body_input() * u; // B_0 u, constant over the step
         let (s0, c0) = heading_sin_cos(x[2]);
-        // Eq. (5) at a stage with velocity `v` whose heading is theta_0 + delta: sin and cos
-        // of it from those of theta_0 by the angle-sum formulas, with sin(delta), cos(delta)
-        // from their series. The pose enters eq. (5) only through the heading, so the stages'
-        // positions are never formed.
-        let accel = |v: &Vector3<f64>, delta: f64| -> Vector3<f64> {
-            let (s, c) = stage_sin_cos(s0, c0, delta);
-            m.acceleration_rotated(s, c, v, &body_u) // eq. (5)
-        };
-        let v1 = Vector3::new(x[3], x[4], x[5]);
-        let a1 = accel(&v1, 0.0);
-        let v2 = v1 + a1 * (0.5 * h);
-        let a2 = accel(&v2, 0.5 * h * v1.z);
-        let v3 = v1 + a2 * (0.5 * h);
-        let a3 = accel(&v3, 0.5 * h * v2.z);
-        let v4 = v1 + a3 * h;
-        let a4 = accel(&v4, h * v3.z);
-        // x + h/6 k1 + h/3 k2 + h/3 k3 + h/6 k4, k_i = (v_i, a_i), summed in that order.
-        let (w1, w2) = (h / 6.0, h / 3.0);
-        let q = Vector3::new(x[0], x[1], x[2]) + v1 * w1 + v2 * w2 + v3 * w2 + v4 * w1;
-        let v = v1 + a1 * w1 + a2 * w2 + a3 * w2 + a4 * w1;
+        // Eq. (5) depends on the pose only through the heading.
+        let (q, v, _) = rk4_heading_velocity(
+            &Vector3::new(x[0], x[1], x[2]),
+            &Vector3::new(x[3], x[4], x[5]),
+            &SVector::<f64, 0>::zeros(),
+            h,
+            |v, delta| {
+                let (s, c) = stage_sin_cos(s0, c0, delta);
+                (m.acceleration_rotated(s, c, v, &body_u), SVector::zeros()) // eq. (5)
+            },
+        );
         SVector::<f64, 6>::new(q.x, q.y, q.z, v.x, v.y, v.z)
     }
     fn held_step(
@@ -244,8 +235,8 @@ impl NominalPlant {
         x: &SVector<f64, 6>,
         u: &Vector3<f64>,
     ) -> SVector<f64, 6> {
-        let body_u = self.model.body_input() * u; // B_0 u
-                                                  // The heading in closed form at the three nodes and the end.
+        // B_0 u, and the heading in closed form at the three nodes and the end.
+        let body_u = self.model.body_input() * u;
         let w_inf = body_u.z * c.inv_d_theta;
         let delta = x[5] - w_inf;
         let dtheta: [f64; 4] = core::array::from_fn(|i| w_inf * c.s[i] + delta * c.psi[i]);
@@ -254,47 +245,37 @@ impl NominalPlant {
         let (s0, c0) = heading_sin_cos(x[2]);
         let (fx, fy) = (body_u.x * c.inv_m, body_u.y * c.inv_m);
         let g_force = Complex::new(c0 * fx - s0 * fy, s0 * fx + c0 * fy); // e^(i theta_0) F
-        let turn = rotation;
-        let g: [Complex<f64>; 3] = core::array::from_fn(|i| turn(c.kappa * dtheta[i]));
+        let g: [Complex<f64>; 3] = core::array::from_fn(|i| rotation(c.kappa * dtheta[i]));
         let z0 = Complex::new(x[3], x[4]);
         let mut p = Complex::new(x[0], x[1]);
         let mut gsum = Complex::new(0.0, 0.0);
         for (i, gi) in g.iter().enumerate() {
             let qg = g[0] * c.q[i][0] + g[1] * c.q[i][1] + g[2] * c.q[i][2];
             let stage = z0 * c.p1[i] + g_force * qg; // Z_i
-            p += turn(c.gamma * dtheta[i]) * stage * c.hb[i];
+            p += rotation(c.gamma * dtheta[i]) * stage * c.hb[i];
             gsum += gi * c.end_g[i];
         }
         let z_h = z0 * c.end_z0 + g_force * gsum;
-        let w_h = turn(c.gamma * dtheta[3]) * z_h;
+        let w_h = rotation(c.gamma * dtheta[3]) * z_h;
         SVector::<f64, 6>::new(p.re, p.im, x[2] + dtheta[3], w_h.re, w_h.im, omega_h)
     }
 }
 
-/// `e^(i d) = cos d + i sin d`. For `|d| <= 0.01` rad (every rotation of a held-gauss step
-/// below 1 rad/s at 10 ms) from the Taylor series to `d^7` and `d^8` in Horner form, whose
-/// remainders are below `d^9 / 9! < 3e-24`; else from `sin_cos`.
+/// `e^(i d) = cos d + i sin d`, by [`small_sin_cos`].
 #[inline]
 fn rotation(d: f64) -> Complex<f64> {
-    if d.abs() > 0.01 {
-        let (s, c) = d.sin_cos();
-        return Complex::new(c, s);
-    }
-    let d2 = d * d;
-    let sin = d * (1.0 + d2 * (-1.0 / 6.0 + d2 * (1.0 / 120.0 + d2 * (-1.0 / 5040.0))));
-    let cos = 1.0 + d2 * (-0.5 + d2 * (1.0 / 24.0 + d2 * (-1.0 / 720.0 + d2 * (1.0 / 40320.0))));
-    Complex::new(cos, sin)
+    let (s, c) = small_sin_cos(d);
+    Complex::new(c, s)
 }
 
 /// The coefficients of [`NominalPlant::held_gauss_step`] for one model and step length `h`:
 /// everything in the step that depends on them alone.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct HeldGauss {
-    h: f64,
     /// The model's `m`, `m_theta`, `d`, `d_theta` and `c`, to tell whether these
     /// coefficients are its.
     key: [f64; 5],
-    /// `c_i h` for the three Gauss nodes, and `h`.
+    /// `c_i h` for the three Gauss nodes, and `h` (the step).
     s: [f64; 4],
     /// `(1 - e^(-a s)) / a` at those instants (`a = d_theta / m_theta`).
     psi: [f64; 4],
@@ -351,7 +332,6 @@ impl HeldGauss {
             hb[j] + lambda * (hb[0] * qm[(0, j)] + hb[1] * qm[(1, j)] + hb[2] * qm[(2, j)])
         });
         HeldGauss {
-            h,
             key: Self::key(model),
             s,
             psi,
@@ -370,7 +350,7 @@ impl HeldGauss {
 
     /// The step length these coefficients are for, s.
     pub fn step(&self) -> f64 {
-        self.h
+        self.s[3]
     }
 
     /// True if these are the coefficients of `model` for a step of `h`: the same model
@@ -380,13 +360,43 @@ impl HeldGauss {
     /// such a step is taken with the nominal step's coefficients, the length the grid stands
     /// for.
     pub fn fits(&self, model: &Model<f64>, h: f64) -> bool {
-        self.key == Self::key(model) && (h - self.h).abs() <= 1e-12 * self.h
+        self.key == Self::key(model) && (h - self.step()).abs() <= 1e-12 * self.step()
     }
 
     fn key(model: &Model<f64>) -> [f64; 5] {
         let (m, d) = (model.mass_diag(), model.damping_diag());
         [m.x, m.z, d.x, d.z, model.coriolis_coefficient()]
     }
+}
+
+/// One classical RK4 step of length `h` of `q' = v`, `v' = a`, `y' = b` for a plant whose
+/// derivative depends on its velocity `v` and heading alone (not on `q` or `y` otherwise):
+/// `(a, b) = stage(v, delta)` at a stage of velocity `v` whose heading is the step's initial
+/// one plus `delta` (the heading's rate is `v.z`). Returns `(q, v, y)` after the step, each
+/// `x + h/6 k1 + h/3 k2 + h/3 k3 + h/6 k4` summed in that order, as [`rk4_step`] sums it:
+/// the plants' own steps ([`Plant::rk4_held`]) are RK4 on their derivatives to round-off.
+#[inline]
+pub(crate) fn rk4_heading_velocity<const N: usize>(
+    q0: &Vector3<f64>,
+    v1: &Vector3<f64>,
+    y0: &SVector<f64, N>,
+    h: f64,
+    stage: impl Fn(&Vector3<f64>, f64) -> (Vector3<f64>, SVector<f64, N>),
+) -> (Vector3<f64>, Vector3<f64>, SVector<f64, N>) {
+    let v1 = *v1;
+    let (a1, b1) = stage(&v1, 0.0);
+    let v2 = v1 + a1 * (0.5 * h);
+    let (a2, b2) = stage(&v2, 0.5 * h * v1.z);
+    let v3 = v1 + a2 * (0.5 * h);
+    let (a3, b3) = stage(&v3, 0.5 * h * v2.z);
+    let v4 = v1 + a3 * h;
+    let (a4, b4) = stage(&v4, h * v3.z);
+    let (w1, w2) = (h / 6.0, h / 3.0);
+    (
+        q0 + v1 * w1 + v2 * w2 + v3 * w2 + v4 * w1,
+        v1 + a1 * w1 + a2 * w2 + a3 * w2 + a4 * w1,
+        y0 + b1 * w1 + b2 * w2 + b3 * w2 + b4 * w1,
+    )
 }
 
 /// `(sin(theta_0 + delta), cos(theta_0 + delta))` from `s0 = sin theta_0`, `c0 = cos theta_0`

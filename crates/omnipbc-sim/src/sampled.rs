@@ -12,8 +12,8 @@
 //! - [`SubstepCheck`] (key `sampled_data.substeps`): the continuous-time rate identity of
 //!   eq. (12), `e'^T M e'' + e^T K_p e' = -e'^T (D + K_d) e'` with the plant's `e''` under the
 //!   held voltage, evaluated at the integrator's sub-steps inside each sample (nominal plant,
-//!   RK4 or held-gauss: the states are reproduced from each row with the simulator's own sub-step grid, and
-//!   the reproduction of the next row is reported).
+//!   RK4 or held-gauss: the states are reproduced from each row with the simulator's own
+//!   method and sub-step grid, and the reproduction of the next row is reported).
 //! - [`DiscreteCertificate`] (key `sampled_data.certificate`): the discrete-time Lyapunov
 //!   function of the linearised zero-order-hold loop (constant heading, `C = 0`, per axis the
 //!   exact one-sample map `Phi` of [`crate::analysis::sampled_map`]), `V_d = sum_i z_i^T P_i
@@ -160,7 +160,7 @@ pub struct SubstepCheck {
 }
 
 /// Eq. (12) between the samples of a sampled run on the nominal plant `plant` integrated by
-/// RK4 with `step` (`held_gauss`: by the held-voltage integrator with `step`); `model`, `kp`,
+/// `integrator` (`None` for Dormand-Prince, whose steps are not reproduced); `model`, `kp`,
 /// `kd` are the controller's (V's) as in [`crate::metrics::lyapunov_samples`].
 #[allow(clippy::too_many_arguments)]
 pub fn substep_check<R: Trajectory<f64>>(
@@ -170,11 +170,11 @@ pub fn substep_check<R: Trajectory<f64>>(
     kd: &Vector3<f64>,
     reference: &R,
     records: &[Record],
-    step: f64,
-    held_gauss: bool,
+    integrator: &crate::scenario::Integrator,
 ) -> Option<SubstepCheck> {
     let p = NominalPlant { model: *plant };
-    let mut cache = None;
+    // The simulator's own step, method and grid.
+    let (step, mut method) = crate::sim::FixedStep::of(integrator)?;
     let (mut n_eval, mut res, mut res_t, mut scale, mut positive, mut repro) =
         (0, 0.0f64, f64::NAN, 0.0f64, 0, 0.0f64);
     for w in records.windows(2) {
@@ -187,11 +187,7 @@ pub fn substep_check<R: Trajectory<f64>>(
         let mut i = 1.0;
         while i <= n {
             let target = if i >= n { t1 } else { t0 + (t1 - t0) * i / n };
-            x = if held_gauss {
-                p.held_step(t, &x, (), &a.u, target - t, &mut cache)
-            } else {
-                p.rk4_held(t, &x, (), &a.u, target - t)
-            };
+            x = method.take(&p, t, &x, (), &a.u, target - t);
             t = target;
             // The state at `t` (the left limit at t1), voltage u_k still held.
             let q = p.pose(&x);
@@ -431,20 +427,14 @@ pub fn for_run(run: &crate::report::Run) -> (Option<MonotonicityCheck>, Option<S
         // The sub-steps are rebuilt with the row's voltage held over the whole interval,
         // which a delay with a fraction of a sample changes inside it.
         _ if fraction > 0.0 => None,
-        (
-            crate::scenario::PlantModel::Nominal,
-            integrator @ (crate::scenario::Integrator::Rk4 { step }
-            | crate::scenario::Integrator::HeldGauss { step }),
-            Some(p),
-        ) => substep_check(
+        (crate::scenario::PlantModel::Nominal, integrator, Some(p)) => substep_check(
             &p,
             &run.model,
             &Vector3::from(kp),
             &Vector3::from(kd),
             &s.reference,
             &run.records,
-            step,
-            matches!(integrator, crate::scenario::Integrator::HeldGauss { .. }),
+            &integrator,
         ),
         _ => None,
     };

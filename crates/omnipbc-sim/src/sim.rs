@@ -354,9 +354,79 @@ pub struct Outcome<M> {
 // One per run, on the stack: the held-gauss coefficients inline rather than behind a Box.
 #[allow(clippy::large_enum_variant)]
 enum Stepper {
-    Rk4 { step: f64 },
-    Held { step: f64, cache: Option<HeldGauss> },
+    /// A fixed step; intervals are split into whole sub-steps.
+    Fixed {
+        step: f64,
+        method: FixedStep,
+    },
     Dopri5(Dopri5),
+}
+
+/// A fixed-step method's step under a held voltage, as the simulator takes it (and as the
+/// sub-step check of eq. (12), `crate::sampled`, rebuilds it), with what the method keeps
+/// between steps.
+#[allow(clippy::large_enum_variant)]
+pub(crate) enum FixedStep {
+    /// The plant's RK4 step, [`Plant::rk4_held`].
+    Rk4,
+    /// The plant's held-voltage step, [`Plant::held_step`], and its coefficients.
+    HeldGauss(Option<HeldGauss>),
+}
+
+impl Stepper {
+    /// The stepper of `integrator`, before its first step.
+    fn new(integrator: &Integrator) -> Stepper {
+        match *integrator {
+            Integrator::Rk4 { step } => Stepper::Fixed {
+                step,
+                method: FixedStep::Rk4,
+            },
+            Integrator::HeldGauss { step } => Stepper::Fixed {
+                step,
+                method: FixedStep::HeldGauss(None),
+            },
+            Integrator::Dopri5 {
+                rtol,
+                atol,
+                max_step,
+            } => Stepper::Dopri5(Dopri5::new(rtol, atol, max_step)),
+        }
+    }
+}
+
+impl FixedStep {
+    /// The step (s) and the method of a fixed-step `integrator`, as the simulator starts
+    /// them; `None` for Dormand-Prince.
+    pub(crate) fn of(integrator: &Integrator) -> Option<(f64, FixedStep)> {
+        match Stepper::new(integrator) {
+            Stepper::Fixed { step, method } => Some((step, method)),
+            Stepper::Dopri5(_) => None,
+        }
+    }
+
+    /// One step of length `h` from `(t, x)` in mode `mode` under the held voltage `u`.
+    pub(crate) fn take<P: Plant>(
+        &mut self,
+        plant: &P,
+        t: f64,
+        x: &P::State,
+        mode: P::Mode,
+        u: &Vector3<f64>,
+        h: f64,
+    ) -> P::State {
+        match self {
+            FixedStep::Rk4 => plant.rk4_held(t, x, mode, u, h),
+            FixedStep::HeldGauss(cache) => plant.held_step(t, x, mode, u, h, cache),
+        }
+    }
+
+    /// The derivative evaluations one step counts (held-gauss evaluates none).
+    fn evaluations(&self) -> u64 {
+        match self {
+            FixedStep::Rk4 => 4,
+            FixedStep::HeldGauss(_) => 0,
+        }
+    }
 }
 
 /// More mode changes than this within one sample (or output) interval stop the run as
@@ -389,15 +459,9 @@ impl<P: Plant> Integrate<'_, P> {
         h: f64,
     ) -> P::State {
         let plant = self.plant;
-        match &mut self.stepper {
-            Stepper::Rk4 { .. } if held => {
-                self.stats.derivative_evaluations += 4;
-                return plant.rk4_held(t, x, mode, &u_of(t, x), h);
-            }
-            Stepper::Held { cache, .. } if held => {
-                return plant.held_step(t, x, mode, &u_of(t, x), h, cache);
-            }
-            _ => {}
+        if let (Stepper::Fixed { method, .. }, true) = (&mut self.stepper, held) {
+            self.stats.derivative_evaluations += method.evaluations();
+            return method.take(plant, t, x, mode, &u_of(t, x), h);
         }
         let evals = &mut self.stats.derivative_evaluations;
         let mut f = |tt: f64, xx: &P::State| {
@@ -407,7 +471,7 @@ impl<P: Plant> Integrate<'_, P> {
         };
         match &self.stepper {
             // A voltage that is not held (validation refuses held-gauss there) takes RK4.
-            Stepper::Rk4 { .. } | Stepper::Held { .. } => rk4_step(&mut f, t, x, h),
+            Stepper::Fixed { .. } => rk4_step(&mut f, t, x, h),
             Stepper::Dopri5(_) => crate::ode::dopri5_step(&mut f, t, x, h).0,
         }
     }
@@ -429,9 +493,7 @@ impl<P: Plant> Integrate<'_, P> {
         let mut t = t0;
         let mut x = *x0;
         let n_rk4 = match self.stepper {
-            Stepper::Rk4 { step } | Stepper::Held { step, .. } => {
-                ((t1 - t0) / step - 1e-9).ceil().max(1.0)
-            }
+            Stepper::Fixed { step, .. } => ((t1 - t0) / step - 1e-9).ceil().max(1.0),
             Stepper::Dopri5(_) => 0.0,
         };
         let plant = self.plant;
@@ -474,7 +536,7 @@ impl<P: Plant> Integrate<'_, P> {
             checked = false;
             let mode_c = *mode;
             let (t_new, x_new) = match &mut self.stepper {
-                Stepper::Rk4 { .. } | Stepper::Held { .. } => {
+                Stepper::Fixed { .. } => {
                     let target = if i >= n_rk4 {
                         t1
                     } else {
@@ -614,15 +676,7 @@ where
         let mut records = Vec::with_capacity(n + 1);
         let mut events = Vec::new();
         let mut failure = None;
-        let stepper = match cfg.integrator {
-            Integrator::Rk4 { step } => Stepper::Rk4 { step },
-            Integrator::HeldGauss { step } => Stepper::Held { step, cache: None },
-            Integrator::Dopri5 {
-                rtol,
-                atol,
-                max_step,
-            } => Stepper::Dopri5(Dopri5::new(rtol, atol, max_step)),
-        };
+        let stepper = Stepper::new(&cfg.integrator);
         let mut integ = Integrate {
             plant,
             stepper,

@@ -42,7 +42,7 @@
 //! ```
 
 use crate::ode::rk4_step;
-use crate::plant::{heading_sin_cos, stage_sin_cos, Plant};
+use crate::plant::{heading_sin_cos, rk4_heading_velocity, stage_sin_cos, Plant};
 use nalgebra::{Matrix3, SVector, Vector3};
 use omnipbc_core::Model;
 
@@ -698,6 +698,19 @@ impl WheelsPlant {
             && !mode.pinned.iter().any(|p| *p)
     }
 
+    /// What [`Self::plain_derivative`] takes of a plain mode at `x` under `u`: the contact
+    /// index, the world velocity `q'` and `beta2 M^-1 A u` (constant under a held `u`).
+    fn plain_inputs(
+        &self,
+        x: &WheelsState,
+        mode: WheelsMode,
+        u: &Vector3<f64>,
+    ) -> (usize, Vector3<f64>, Vector3<f64>) {
+        let k = mode.contact.0 as usize & 7;
+        let qd = Vector3::new(x[VELOCITY], x[VELOCITY + 1], x[THETA_DOT]);
+        (k, qd, self.drive[k] * u)
+    }
+
     /// `q''` and `phi'` of a plain mode (see [`Self::is_plain`]) with contact index `k`, at
     /// world velocity `qd` and heading `(sin, cos)` `sc`, with `drive = beta2 M^-1 A u`:
     /// `derivative` and `body_acceleration` with every option off, their
@@ -998,29 +1011,16 @@ impl Plant for WheelsPlant {
         if !self.is_plain(mode) {
             return rk4_step(&mut |tt, xx| self.derivative(tt, xx, mode, u), t, x, h);
         }
-        let k = mode.contact.0 as usize & 7;
-        let drive = self.drive[k] * u; // constant over the step
+        let (k, v1, drive) = self.plain_inputs(x, mode, u);
         let (s0, c0) = heading_sin_cos(x[THETA]);
         // At a stage with world velocity `qd` and heading theta_0 + delta: q'' and phi'.
-        let stage = |qd: &Vector3<f64>, delta: f64| -> (Vector3<f64>, Vector3<f64>) {
-            let (s, c) = stage_sin_cos(s0, c0, delta);
-            self.plain_derivative(k, (s, c), qd, &drive)
-        };
-        let v1 = Vector3::new(x[VELOCITY], x[VELOCITY + 1], x[THETA_DOT]);
-        let (a1, p1) = stage(&v1, 0.0);
-        let v2 = v1 + a1 * (0.5 * h);
-        let (a2, p2) = stage(&v2, 0.5 * h * v1.z);
-        let v3 = v1 + a2 * (0.5 * h);
-        let (a3, p3) = stage(&v3, 0.5 * h * v2.z);
-        let v4 = v1 + a3 * h;
-        let (a4, p4) = stage(&v4, h * v3.z);
-        // x + h/6 k1 + h/3 k2 + h/3 k3 + h/6 k4, summed in that order (as `rk4_step`).
-        let (w1, w2) = (h / 6.0, h / 3.0);
-        let q0 = x.fixed_rows::<3>(POSE).into_owned();
-        let phi0 = x.fixed_rows::<3>(WHEEL_ANGLE).into_owned();
-        let q = q0 + v1 * w1 + v2 * w2 + v3 * w2 + v4 * w1;
-        let v = v1 + a1 * w1 + a2 * w2 + a3 * w2 + a4 * w1;
-        let phi = phi0 + p1 * w1 + p2 * w2 + p3 * w2 + p4 * w1;
+        let (q, v, phi) = rk4_heading_velocity(
+            &x.fixed_rows::<3>(POSE).into_owned(),
+            &v1,
+            &x.fixed_rows::<3>(WHEEL_ANGLE).into_owned(),
+            h,
+            |qd, delta| self.plain_derivative(k, stage_sin_cos(s0, c0, delta), qd, &drive),
+        );
         let mut out = *x;
         out.fixed_rows_mut::<3>(POSE).copy_from(&q);
         out.fixed_rows_mut::<3>(VELOCITY).copy_from(&v);
@@ -1042,9 +1042,7 @@ impl Plant for WheelsPlant {
         u: &Vector3<f64>,
     ) -> Vector3<f64> {
         if self.is_plain(mode) {
-            let qd = Vector3::new(x[VELOCITY], x[VELOCITY + 1], x[THETA_DOT]);
-            let k = mode.contact.0 as usize & 7;
-            let drive = self.drive[k] * u;
+            let (k, qd, drive) = self.plain_inputs(x, mode, u);
             return self
                 .plain_derivative(k, heading_sin_cos(x[THETA]), &qd, &drive)
                 .0;

@@ -98,18 +98,29 @@ fn the_step_reuses_its_coefficients_only_where_they_fit() {
     assert_ne!(a, y);
 }
 
-fn paper_nominal(plant_table: &str) -> Scenario {
+/// `scenarios/paper-circle-nominal.toml` with `edit` (from, to) applied and its `[plant]`
+/// table replaced by `plant_table`.
+fn paper_nominal_text(plant_table: &str, edit: Option<(&str, &str)>) -> String {
     let path = format!(
         "{}/../../scenarios/paper-circle-nominal.toml",
         env!("CARGO_MANIFEST_DIR")
     );
-    let text = std::fs::read_to_string(path).unwrap();
+    let mut text = std::fs::read_to_string(path).unwrap();
+    if let Some((from, to)) = edit {
+        text = text.replace(from, to);
+    }
     let start = text.find("[plant]").unwrap();
     let end = start + text[start..].find("\n[initial]").unwrap();
-    let text = format!("{}{plant_table}{}", &text[..start], &text[end..]);
-    Scenario::parse(&text, "paper-circle-nominal.toml")
-        .unwrap()
-        .0
+    format!("{}{plant_table}{}", &text[..start], &text[end..])
+}
+
+fn paper_nominal(plant_table: &str) -> Scenario {
+    Scenario::parse(
+        &paper_nominal_text(plant_table, None),
+        "paper-circle-nominal.toml",
+    )
+    .unwrap()
+    .0
 }
 
 #[test]
@@ -154,17 +165,7 @@ fn one_step_per_sample_reproduces_the_paper_run() {
 }
 
 fn error(plant_table: &str, text_edit: Option<(&str, &str)>) -> (String, String) {
-    let path = format!(
-        "{}/../../scenarios/paper-circle-nominal.toml",
-        env!("CARGO_MANIFEST_DIR")
-    );
-    let mut text = std::fs::read_to_string(path).unwrap();
-    if let Some((from, to)) = text_edit {
-        text = text.replace(from, to);
-    }
-    let start = text.find("[plant]").unwrap();
-    let end = start + text[start..].find("\n[initial]").unwrap();
-    let text = format!("{}{plant_table}{}", &text[..start], &text[end..]);
+    let text = paper_nominal_text(plant_table, text_edit);
     match Scenario::parse(&text, "bad.toml") {
         Ok(_) => panic!("accepted: {plant_table}"),
         Err(e) => (e.key().to_string(), e.to_string()),

@@ -63,14 +63,15 @@ fn a_fast_turn_takes_the_exact_trigonometry() {
     assert!((fast - reference).amax() <= 1e-13, "{fast} {reference}");
 }
 
-fn switched_wheels() -> WheelsPlant {
+/// The paper's robot on its switched contacts (0.147 and 0.236 m), no optional physics.
+fn switched_wheels(switch_angle: f64) -> WheelsPlant {
     let model = Model::new(RobotParams::<f64>::paper()).expect("paper robot");
     WheelsPlant::new(
         model,
         Contact::Switched {
             inner: 0.147,
             outer: 0.236,
-            switch_angle: std::f64::consts::PI,
+            switch_angle,
             phase: [0.0, 0.0, 0.0],
         },
         WheelsOptions::default(),
@@ -91,7 +92,7 @@ proptest! {
         bits in 0u8..8,
         h in 1e-5f64..1e-2,
     ) {
-        let p = switched_wheels();
+        let p = switched_wheels(std::f64::consts::PI);
         let mut x = WheelsState::zeros();
         for i in 0..3 {
             x[state::POSE + i] = q[i];
@@ -156,17 +157,7 @@ fn the_wheels_step_with_inductance_is_the_general_step() {
 /// largest odd doubles, beyond 2^63, NaN and the infinities (on neither: inner).
 #[test]
 fn the_contact_rule_is_the_parity_of_the_floor() {
-    let model = Model::new(RobotParams::<f64>::paper()).expect("paper robot");
-    let p = WheelsPlant::new(
-        model,
-        Contact::Switched {
-            inner: 0.147,
-            outer: 0.236,
-            switch_angle: 1.0,
-            phase: [0.0, 0.0, 0.0],
-        },
-        WheelsOptions::default(),
-    );
+    let p = switched_wheels(1.0);
     let two53 = 9_007_199_254_740_992.0f64;
     let values = [
         0.0,
