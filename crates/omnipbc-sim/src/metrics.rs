@@ -8,6 +8,12 @@ use std::f64::consts::PI;
 
 /// Wraps an angle to `(-pi, pi]`.
 pub fn wrap_angle(a: f64) -> f64 {
+    // Inside (-3, 3) the formula below gives `a` itself, bit for bit: `(a + pi) / 2 pi`
+    // lies in (0.02, 0.98), whose floor is 0, and `a - 0` is `a`. Most tracking errors are
+    // there, and the floor (a call on baseline x86-64) is skipped.
+    if a.abs() < 3.0 {
+        return a;
+    }
     let r = a - 2.0 * PI * ((a + PI) / (2.0 * PI)).floor();
     if r <= -PI {
         r + 2.0 * PI
@@ -53,7 +59,7 @@ pub fn error_metrics(records: &[Record], start: f64, end: f64) -> Option<ErrorMe
 
 /// The rows `first..past` with `start <= t <= end` (the rows are in time order: a window is
 /// one slice of them).
-fn window_rows(records: &[Record], start: f64, end: f64) -> (usize, usize) {
+pub(crate) fn window_rows(records: &[Record], start: f64, end: f64) -> (usize, usize) {
     let tol = 1e-9;
     let first = records.partition_point(|r| r.t < start - tol);
     let past = first + records[first..].partition_point(|r| r.t <= end + tol);

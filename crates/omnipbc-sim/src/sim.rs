@@ -816,10 +816,10 @@ fn divergence(
     r: &RefSample<f64>,
     cfg: &SimConfig,
 ) -> Option<String> {
-    if !(q.iter().all(|v| v.is_finite())
-        && q_dot.iter().all(|v| v.is_finite())
-        && u.iter().all(|v| v.is_finite()))
-    {
+    // `v * 0` is 0 for a finite `v` and NaN for an infinite or NaN one, and a sum of zeros
+    // cannot overflow: the sum is 0 exactly when all nine are finite, without a branch each.
+    let zeros = (q * 0.0 + q_dot * 0.0 + u * 0.0).sum();
+    if zeros != 0.0 {
         return Some("the state or the voltage became non-finite (NaN or infinity)".into());
     }
     let (ex, ey) = (q.x - r.q.x, q.y - r.q.y);

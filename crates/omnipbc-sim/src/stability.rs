@@ -60,20 +60,22 @@ pub fn passivity_samples(
 ) -> Vec<PassivitySample> {
     let mut out = Vec::with_capacity(records.len());
     let (mut supplied, mut dissipated, mut exchanged) = (0.0, 0.0, 0.0);
-    // B(theta) of the previous row, kept for its left end (one B, and one sin_cos, a row).
-    let mut b_prev = None;
+    // B(theta) and q'^T D q' of the previous row, kept for its left end (one B, one
+    // sin_cos and one dissipation a row).
+    let mut prev = None;
     for (k, r) in records.iter().enumerate() {
         let b = plant.input(r.q.z);
-        if let Some(b_a) = b_prev {
+        let d_b = dissipation(plant, &r.q_dot);
+        if let Some((b_a, d_a)) = prev {
             let a = &records[k - 1];
             let u_right = if held { &a.u } else { &r.u };
             let dt = r.t - a.t;
             let (p_a, p_b) = (power(&b_a, &a.q_dot, &a.u), power(&b, &r.q_dot, u_right));
             supplied += 0.5 * dt * (p_a + p_b);
             exchanged += 0.5 * dt * (p_a.abs() + p_b.abs());
-            dissipated += 0.5 * dt * (dissipation(plant, &a.q_dot) + dissipation(plant, &r.q_dot));
+            dissipated += 0.5 * dt * (d_a + d_b);
         }
-        b_prev = Some(b);
+        prev = Some((b, d_b));
         out.push(PassivitySample {
             t: r.t,
             storage: energy::kinetic_energy(plant, &r.q_dot),

@@ -129,10 +129,9 @@ impl VoltageMetrics {
     pub fn over(records: &[Record], hp: &[Vector3<f64>], start: f64, end: f64) -> Self {
         let tol = 1e-9;
         let (mut effort, mut sum2, mut n) = (0.0, 0.0, 0usize);
-        for (k, r) in records.iter().enumerate() {
-            if r.t < start - tol || r.t > end + tol {
-                continue;
-            }
+        // The rows are in time order: those of the window are one slice of them.
+        let (first, past) = metrics::window_rows(records, start, end);
+        for (k, r) in records.iter().enumerate().take(past).skip(first) {
             // u_k is held on [t_k, t_k+1): the effort of row k is u_k^T u_k (t_k+1 - t_k).
             if r.t < end - tol {
                 if let Some(next) = records.get(k + 1) {
