@@ -8,7 +8,6 @@ use omnipbc_sim::scenario::Scenario;
 use omnipbc_sim::summary::RunSummary;
 use omnipbc_sim::text::{quoted, quoted_path};
 use std::fs;
-use std::io::Write as _;
 use std::path::Path;
 
 /// Loads a scenario, printing its warnings; an invalid one is an input failure.
@@ -26,23 +25,22 @@ pub(crate) fn write_files(
     summary: &RunSummary,
     plot: bool,
 ) -> Result<(), String> {
-    write_files_with(dir, run, summary, &run.timeseries_blocks(), plot)
+    write_timeseries(dir, run)?;
+    write_files_with(dir, run, summary, plot)
 }
 
-/// Writes `timeseries.csv` (already formatted), `metrics.json` and the plots; the plots are
-/// drawn on a second thread while the files are written.
-fn write_files_with(
-    dir: &Path,
-    run: &Run,
-    summary: &RunSummary,
-    csv: &[Vec<u8>],
-    plot: bool,
-) -> Result<(), String> {
+/// Writes `timeseries.csv` into `dir`, formatted as it is written ([`Run::write_timeseries`]).
+fn write_timeseries(dir: &Path, run: &Run) -> Result<(), String> {
+    let csv_path = dir.join("timeseries.csv");
+    fs::File::create(&csv_path)
+        .and_then(|f| run.write_timeseries(f))
+        .map_err(|e| format!("{}: {e}", csv_path.display()))
+}
+
+/// Writes `metrics.json` and the plots; the plots are drawn on a second thread while the
+/// file is written.
+fn write_files_with(dir: &Path, run: &Run, summary: &RunSummary, plot: bool) -> Result<(), String> {
     let files = || -> Result<(), String> {
-        let csv_path = dir.join("timeseries.csv");
-        fs::File::create(&csv_path)
-            .and_then(|mut f| csv.iter().try_for_each(|b| f.write_all(b)))
-            .map_err(|e| format!("{}: {e}", csv_path.display()))?;
         let json_path = dir.join("metrics.json");
         let doc = omnipbc_sim::summary::metrics_json(summary)
             .map_err(|e| format!("metrics.json: {e}"))?;
@@ -83,8 +81,9 @@ pub fn run(file: &Path, out: &Path, force: bool, plot: bool, mcap: bool) -> Resu
     let scenario = load(file)?;
     let dir = OutDir::claim(out, force, crate::outdir::Mode::Replace, &[file])?;
     let run = report::run(&scenario);
-    // The checks and the CSV's hundred thousand numbers on the two cores at once.
-    let (summary, csv) = both(|| run.metrics(), || run.timeseries_blocks());
+    let staging = dir.staging()?;
+    // The checks, and timeseries.csv's hundred thousand numbers, on the two cores at once.
+    let (summary, csv) = both(|| run.metrics(), || write_timeseries(staging.path(), &run));
     if let Some(st) = summary.stability.filter(|st| !st.identity_holds) {
         eprintln!(
             "note: {}: the eq. (12) residual |dV/dt + e'^T (D + K_d) e'| exceeds round-off: max {:.3e}, relative {:.3e} > {:.0e} (the plant differs from the controller's model, or the voltage limit acted)",
@@ -103,12 +102,11 @@ pub fn run(file: &Path, out: &Path, force: bool, plot: bool, mcap: bool) -> Resu
             p.inequality_tolerance
         );
     }
-    let staging = dir.staging()?;
-    let written = {
+    let written = csv.and_then(|()| {
         let sp = staging.path();
-        // The files (and plots) beside report.html and run.mcap, on the two cores.
+        // metrics.json (and the plots) beside report.html and run.mcap, on the two cores.
         let (files, page) = both(
-            || write_files_with(sp, &run, &summary, &csv, plot),
+            || write_files_with(sp, &run, &summary, plot),
             || -> Result<(), String> {
                 crate::report_html::write_run(sp, &run, &summary, plot)
                     .map_err(|e| format!("{}: {e}", sp.join("report.html").display()))?;
@@ -119,7 +117,7 @@ pub fn run(file: &Path, out: &Path, force: bool, plot: bool, mcap: bool) -> Resu
             },
         );
         files.and(page)
-    };
+    });
     if let Err(e) = written {
         return Err(Failure::Run(format!("writing the results failed: {e}")));
     }

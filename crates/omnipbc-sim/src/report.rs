@@ -13,6 +13,7 @@ use crate::wheels_report::ContactLog;
 use nalgebra::Vector3;
 use omnipbc_core::{Model, Trajectory};
 use std::io::Write;
+use std::sync::mpsc;
 
 /// A finished (or failed) run of a scenario.
 #[derive(Clone, Debug)]
@@ -271,32 +272,25 @@ impl Run {
     }
 
     /// Writes `timeseries.csv`: one row per record, the columns of [`COLUMNS`] in order, each
-    /// number as `{}` prints it ([`crate::text::DisplayWriter`]). The rows are formatted
-    /// in blocks, one per core (scoped threads: no pool that spins while it waits), and
-    /// written in order; no field needs CSV quoting (the header's names are fixed
-    /// identifiers, the fields numbers).
+    /// number as `{}` prints it ([`crate::text::DisplayWriter`]); no field needs CSV quoting
+    /// (the header's names are fixed identifiers, the fields numbers).
+    ///
+    /// The rows go out in chunks of [`ROWS_PER_CHUNK`]: with more than one core, this thread
+    /// formats the even chunks and a second (scoped) thread the odd ones, each chunk written
+    /// in order as soon as it is ready and its buffer then reused. The text held in memory is
+    /// three chunks (about 300 kB) however long the run, and those pages are touched once,
+    /// where a whole file formatted first costs a fresh page (a page fault) every 4 kB.
     pub fn write_timeseries(&self, mut w: impl Write) -> std::io::Result<()> {
-        for b in &self.timeseries_blocks() {
-            w.write_all(b)?;
-        }
-        w.flush()
-    }
-
-    /// `timeseries.csv` in consecutive pieces (the header, then blocks of rows), as
-    /// [`Run::write_timeseries`] writes it: a caller that formats the file while it does other
-    /// work writes the pieces without first joining them into one buffer.
-    pub fn timeseries_blocks(&self) -> Vec<Vec<u8>> {
         let header: Vec<&str> = COLUMNS.iter().map(|(name, _)| *name).collect();
-        let mut head = header.join(",").into_bytes();
-        head.push(b'\n');
+        w.write_all(header.join(",").as_bytes())?;
+        w.write_all(b"\n")?;
         let n = self.records.len();
-        let cores = std::thread::available_parallelism().map_or(1, |c| c.get());
-        let blocks = cores.clamp(1, n.div_ceil(MIN_ROWS_PER_BLOCK).max(1));
-        let per = n.div_ceil(blocks).max(1);
-        let format_rows = |rows: std::ops::Range<usize>| {
-            let mut out =
-                crate::text::DisplayWriter::new(COLUMNS.len(), rows.len() * COLUMNS.len() * 20);
-            for k in rows {
+        let chunks = n.div_ceil(ROWS_PER_CHUNK);
+        let new_writer =
+            || crate::text::DisplayWriter::new(COLUMNS.len(), ROWS_PER_CHUNK * COLUMNS.len() * 20);
+        let format = |chunk: usize, out: &mut crate::text::DisplayWriter| {
+            out.clear();
+            for k in chunk * ROWS_PER_CHUNK..((chunk + 1) * ROWS_PER_CHUNK).min(n) {
                 let view = self.row_view(k);
                 for (i, (_, value)) in COLUMNS.iter().enumerate() {
                     if i > 0 {
@@ -306,25 +300,52 @@ impl Run {
                 }
                 out.push_byte(b'\n');
             }
-            out.into_bytes()
         };
-        let formatted: Vec<Vec<u8>> = std::thread::scope(|scope| {
-            let format_rows = &format_rows;
-            // Blocks 1.. on their own threads, block 0 on this one.
-            let others: Vec<_> = (1..blocks)
-                .map(|b| scope.spawn(move || format_rows(b * per..((b + 1) * per).min(n))))
-                .collect();
-            let mut all = vec![head, format_rows(0..per.min(n))];
-            all.extend(
-                others
-                    .into_iter()
-                    .map(|h| h.join().unwrap_or_else(|p| std::panic::resume_unwind(p))),
-            );
-            all
-        });
-        formatted
+        let cores = std::thread::available_parallelism().map_or(1, |c| c.get());
+        if cores < 2 || chunks < 2 {
+            let mut out = new_writer();
+            for c in 0..chunks {
+                format(c, &mut out);
+                w.write_all(out.bytes())?;
+            }
+            return w.flush();
+        }
+        std::thread::scope(|scope| -> std::io::Result<()> {
+            // The second thread's formatted chunks come here in order (a channel that holds
+            // one) and go back as spare buffers once written. Both channels end
+            // with this closure, so an early return (a failed write) also ends that thread.
+            let (done_tx, done_rx) = mpsc::sync_channel(1);
+            let (spare_tx, spare_rx) = mpsc::channel();
+            for _ in 0..2 {
+                let _ = spare_tx.send(new_writer());
+            }
+            let format = &format;
+            scope.spawn(move || {
+                for c in (1..chunks).step_by(2) {
+                    let Ok(mut out) = spare_rx.recv() else { break };
+                    format(c, &mut out);
+                    if done_tx.send(out).is_err() {
+                        break;
+                    }
+                }
+            });
+            let mut mine = new_writer();
+            for c in (0..chunks).step_by(2) {
+                format(c, &mut mine);
+                w.write_all(mine.bytes())?;
+                if c + 1 < chunks {
+                    let theirs = done_rx.recv().map_err(|_| {
+                        std::io::Error::other("the thread formatting timeseries.csv stopped")
+                    })?;
+                    w.write_all(theirs.bytes())?;
+                    let _ = spare_tx.send(theirs);
+                }
+            }
+            Ok(())
+        })?;
+        w.flush()
     }
 }
 
-/// The fewest rows worth a thread of their own in [`Run::write_timeseries`].
-const MIN_ROWS_PER_BLOCK: usize = 512;
+/// The rows of one chunk of [`Run::write_timeseries`] (about 100 kB of text).
+pub const ROWS_PER_CHUNK: usize = 128;

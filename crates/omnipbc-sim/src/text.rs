@@ -204,6 +204,19 @@ impl DisplayWriter {
     pub fn into_bytes(self) -> Vec<u8> {
         self.out
     }
+
+    /// The bytes written so far.
+    pub fn bytes(&self) -> &[u8] {
+        &self.out
+    }
+
+    /// Empties the buffer (keeping its memory) and forgets the values written, as a new
+    /// writer for the same columns.
+    pub fn clear(&mut self) {
+        self.out.clear();
+        self.last.fill(NOTHING);
+        self.recent = [NOTHING; RECENT];
+    }
 }
 
 impl Written {

@@ -26,5 +26,6 @@ mod state_columns;
 mod sweep;
 mod tabulated;
 mod text;
+mod timeseries;
 mod tune;
 mod wheels;
