@@ -127,3 +127,83 @@ impl Trajectory<f64> for ScenarioReference {
         }
     }
 }
+
+/// A reference's samples at the instants `k dt`, formed once and read by many runs of the
+/// same reference (the runs of a sweep of gains or of the robot, a tuner's evaluations):
+/// those runs read the circle's `sin_cos` or the table's cubic from memory instead of
+/// evaluating them again at every sample.
+///
+/// A run reads the same numbers either way: [`Shared::sample`] returns a stored sample
+/// only at an instant whose bits are exactly those it was formed at (the simulator's
+/// `k as f64 * dt`, the same product), and only for a run whose reference equals the one
+/// stored ([`ReferenceSamples::of`]); everywhere else it evaluates the reference.
+#[derive(Clone, Debug)]
+pub struct ReferenceSamples {
+    reference: ScenarioReference,
+    dt: f64,
+    /// `1 / dt`, to find the index of an instant.
+    per_dt: f64,
+    samples: Vec<RefSample<f64>>,
+}
+
+impl ReferenceSamples {
+    /// The most samples kept (7.2 MB): a longer run reads its reference as it goes.
+    pub const MAX_SAMPLES: usize = 100_000;
+
+    /// The samples of `reference` at `k dt` for `k = 0..=intervals`; `None` (nothing to
+    /// share) when `dt` is not a positive finite number or there would be more than
+    /// [`Self::MAX_SAMPLES`].
+    pub fn new(reference: &ScenarioReference, dt: f64, intervals: usize) -> Option<Self> {
+        if !(dt.is_finite() && dt > 0.0) || intervals >= Self::MAX_SAMPLES {
+            return None;
+        }
+        let samples = (0..=intervals)
+            .map(|k| reference.sample(k as f64 * dt))
+            .collect();
+        Some(ReferenceSamples {
+            reference: reference.clone(),
+            dt,
+            per_dt: 1.0 / dt,
+            samples,
+        })
+    }
+
+    /// These samples if they are `reference`'s (an equal reference: the same kind, numbers
+    /// and tables), else `None`.
+    pub fn of(&self, reference: &ScenarioReference) -> Option<&Self> {
+        (self.reference == *reference).then_some(self)
+    }
+
+    /// The stored sample at `t` if `t` is exactly one of the instants `k dt`.
+    #[inline]
+    pub fn stored(&self, t: f64) -> Option<&RefSample<f64>> {
+        // The nearest index (a saturating conversion: NaN and negative `t` give 0, which the
+        // comparison of bits then refuses unless `t` is `+0.0`).
+        let k = (t * self.per_dt + 0.5) as usize;
+        let s = self.samples.get(k)?;
+        ((k as f64 * self.dt).to_bits() == t.to_bits()).then_some(s)
+    }
+}
+
+/// A run's reference, read from [`ReferenceSamples`] where they hold it.
+#[derive(Clone, Copy, Debug)]
+pub struct Shared<'a> {
+    /// The run's reference.
+    pub reference: &'a ScenarioReference,
+    /// Its samples, if formed ([`ReferenceSamples::of`] the same reference).
+    pub samples: Option<&'a ReferenceSamples>,
+}
+
+impl Trajectory<f64> for Shared<'_> {
+    #[inline]
+    fn sample(&self, t: f64) -> RefSample<f64> {
+        match self.samples.and_then(|s| s.stored(t)) {
+            Some(r) => *r,
+            None => self.reference.sample(t),
+        }
+    }
+
+    fn next_breakpoint(&self, t: f64) -> Option<f64> {
+        self.reference.next_breakpoint(t)
+    }
+}

@@ -5,6 +5,7 @@ use crate::metrics::{self, LyapunovSample};
 use crate::noise::NoisySensor;
 use crate::odometry::{Odometry, WheelsSensor};
 use crate::plant::NominalPlant;
+use crate::reference::{ReferenceSamples, Shared};
 use crate::scenario::{PlantModel, Scenario};
 use crate::sim::{self, Record, SimConfig, Stats};
 use crate::stability::{self, PassivitySample};
@@ -51,9 +52,28 @@ pub fn sim_config(s: &Scenario) -> SimConfig {
 
 /// Simulates a validated scenario.
 pub fn run(s: &Scenario) -> Run {
+    run_sharing(s, None)
+}
+
+/// The samples of `s`'s reference that its run reads (one per row), to share with other
+/// runs of the same reference through [`run_sharing`]; `None` for a run too long to keep
+/// them ([`ReferenceSamples::MAX_SAMPLES`]).
+pub fn reference_samples(s: &Scenario) -> Option<ReferenceSamples> {
+    let cfg = sim_config(s);
+    ReferenceSamples::new(&s.reference, cfg.row_interval(), cfg.intervals())
+}
+
+/// Simulates a validated scenario as [`run`] does, reading its reference from `samples`
+/// where they hold it ([`ReferenceSamples`]: the same numbers, formed once for many runs).
+pub fn run_sharing(s: &Scenario, samples: Option<&ReferenceSamples>) -> Run {
     let model = s.model;
     let mut controller = s.controller.build(model);
-    let (records, event_times, failure, stats, contact) = simulate_with(s, &mut controller);
+    let reference = Shared {
+        reference: &s.reference,
+        samples: samples.and_then(|r| r.of(&s.reference)),
+    };
+    let (records, event_times, failure, stats, contact) =
+        simulate_on(s, &mut controller, &reference);
     let lyapunov = if let Some((kp, kd)) = s.controller.law.spec().eq12_gains() {
         metrics::lyapunov_samples(&model, &Vector3::from(kp), &Vector3::from(kd), &records)
     } else {
@@ -96,6 +116,19 @@ pub fn simulate_with<C: omnipbc_core::Controller<f64>>(
     s: &Scenario,
     controller: &mut C,
 ) -> Simulated {
+    let reference = Shared {
+        reference: &s.reference,
+        samples: None,
+    };
+    simulate_on(s, controller, &reference)
+}
+
+/// [`simulate_with`], the reference read through `reference`.
+fn simulate_on<C: omnipbc_core::Controller<f64>>(
+    s: &Scenario,
+    controller: &mut C,
+    reference: &Shared<'_>,
+) -> Simulated {
     let model = s.model;
     let mut sensor = NoisySensor::new(s.sensor);
     let q0 = match s.initial_pose {
@@ -117,7 +150,7 @@ pub fn simulate_with<C: omnipbc_core::Controller<f64>>(
                 actuator: &mut actuator,
                 config: cfg,
             }
-            .run(&mut *controller, &s.reference, &q0, &v0);
+            .run(&mut *controller, reference, &q0, &v0);
             (
                 o.records,
                 o.events.iter().map(|e| e.t).collect(),
@@ -144,7 +177,7 @@ pub fn simulate_with<C: omnipbc_core::Controller<f64>>(
                 actuator: &mut actuator,
                 config: cfg,
             }
-            .run(&mut *controller, &s.reference, &q0, &v0);
+            .run(&mut *controller, reference, &q0, &v0);
             contact = Some(ContactLog::new(&plant, &q0, &v0, &o.records, &o.events));
             (
                 o.records,

@@ -4,6 +4,7 @@
 use super::keys::set_key;
 use super::spec::{metric_fields, run_seed, SweepSpec};
 use super::SweepError;
+use crate::reference::ReferenceSamples;
 use crate::report;
 use crate::scenario::{checks, Scenario};
 use rayon::prelude::*;
@@ -15,6 +16,8 @@ pub struct Prepared {
     base: toml::Value,
     /// Every run's key values, run after run (`SweepSpec::flat_points`).
     points: Vec<f64>,
+    /// Run 0's reference at its rows, read by every run with the same reference.
+    reference: Option<ReferenceSamples>,
 }
 
 impl Prepared {
@@ -29,7 +32,12 @@ impl Prepared {
             message: format!("not a TOML document: {e}"),
         })?;
         let points = spec.flat_points();
-        let p = Prepared { spec, base, points };
+        let mut p = Prepared {
+            spec,
+            base,
+            points,
+            reference: None,
+        };
         if p.spec.total_runs() == 0 {
             return Ok(p);
         }
@@ -41,7 +49,10 @@ impl Prepared {
             .find_map_first(|i| p.checked(i, Some(&first)).err());
         match first_error {
             Some(e) => Err(e),
-            None => Ok(p),
+            None => {
+                p.reference = report::reference_samples(&first);
+                Ok(p)
+            }
         }
     }
 
@@ -109,7 +120,7 @@ impl Prepared {
     pub fn run_row(&self, i: usize) -> Result<String, SweepError> {
         // `new` ran the whole-run checks of run i's scenario.
         let s = self.build(i)?;
-        let run = report::run(&s);
+        let run = report::run_sharing(&s, self.reference.as_ref());
         let mut f: Vec<String> = vec![i.to_string(), run_seed(self.spec.seed, i).to_string()];
         f.extend(self.point(i).iter().map(|x| x.to_string()));
         // The row reports no sampled-data check (METRIC_COLUMNS), so none is computed.

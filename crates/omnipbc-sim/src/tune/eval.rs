@@ -24,6 +24,9 @@ pub struct Tuner {
     base: toml::Value,
     /// Per plant, the keys and values it sets; plant 0 is the scenario as written.
     plants: Vec<Vec<(String, f64)>>,
+    /// The reference at the rows, read by every evaluation with the same reference (a tune
+    /// sets gains and plant keys, which leave it as it is).
+    reference: Option<crate::reference::ReferenceSamples>,
 }
 
 /// One plant's part of an evaluation.
@@ -117,16 +120,20 @@ impl Tuner {
                 plants.push(u.keys.iter().map(|(k, _, _)| k.clone()).zip(p).collect());
             }
         }
-        let t = Tuner {
+        let mut t = Tuner {
             file: file.to_string(),
             text: text.to_string(),
             table,
             base,
             plants,
+            reference: None,
         };
         let start = t.start_gains();
         for i in 0..t.plants.len() {
-            t.scenario(&start, i)?;
+            let s = t.scenario(&start, i)?;
+            if i == 0 {
+                t.reference = report::reference_samples(&s);
+            }
         }
         Ok(t)
     }
@@ -248,7 +255,7 @@ impl Tuner {
         (0..self.plants.len())
             .into_par_iter()
             .map(|i| match self.scenario(gains, i) {
-                Ok(s) => Ok(self.plant_cost(&report::run(&s))),
+                Ok(s) => Ok(self.plant_cost(&report::run_sharing(&s, self.reference.as_ref()))),
                 // Gains that the scenario's load-time checks refuse (e.g. RK4 unstable for a
                 // continuous law's fast poles): an infeasible plant, not a failed tune.
                 Err(TuneError::Scenario { .. }) => Ok(PlantCost {

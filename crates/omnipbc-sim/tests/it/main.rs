@@ -21,6 +21,7 @@ mod plants;
 mod rng;
 mod sampled;
 mod scenario_controllers;
+mod shared_reference;
 mod stability;
 mod state_columns;
 mod sweep;
