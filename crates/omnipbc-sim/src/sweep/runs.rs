@@ -50,7 +50,10 @@ impl Prepared {
         match first_error {
             Some(e) => Err(e),
             None => {
-                p.reference = report::reference_samples(&first);
+                // One run reads its reference once: nothing to share.
+                if p.spec.total_runs() > 1 {
+                    p.reference = report::reference_samples(&first);
+                }
                 Ok(p)
             }
         }
