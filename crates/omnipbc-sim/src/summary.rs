@@ -124,6 +124,13 @@ pub fn high_pass(records: &[Record], cutoff_hz: f64) -> Vec<Vector3<f64>> {
 }
 
 impl VoltageMetrics {
+    /// The value of metrics that were not computed (a sweep's row does not report them:
+    /// [`Run::metrics_for_row`]): NaN.
+    pub const NOT_COMPUTED: VoltageMetrics = VoltageMetrics {
+        control_effort_v2s: f64::NAN,
+        voltage_ripple_v: f64::NAN,
+    };
+
     /// Over the rows with `start <= t <= end` (1e-9 s tolerance, as
     /// [`metrics::error_metrics`]); `hp` is [`high_pass`] of `records`.
     pub fn over(records: &[Record], hp: &[Vector3<f64>], start: f64, end: f64) -> Self {
@@ -152,20 +159,32 @@ impl VoltageMetrics {
     }
 }
 
+/// What [`Run::summarise`] computes: everything ([`Run::metrics`]), or what a sweep's row
+/// reads ([`Run::metrics_for_row`]).
+#[derive(Clone, Copy)]
+enum Detail {
+    Full,
+    Row,
+}
+
 impl Run {
     /// The summary of this run (computed on each call: call it once).
     pub fn metrics(&self) -> RunSummary {
-        self.summarise(true)
+        self.summarise(Detail::Full)
     }
 
-    /// [`Run::metrics`] without the sampled-data checks (`stability_along_run` and
-    /// `sampled_data` are `None`, not computed): for outputs that do not report them, such
-    /// as a sweep's rows, since the sub-step check integrates the run a second time.
-    pub fn metrics_without_sampled_data(&self) -> RunSummary {
-        self.summarise(false)
+    /// The summary a sweep's row reads ([`crate::sweep::METRIC_COLUMNS`] and
+    /// [`crate::sweep::WINDOW_COLUMNS`]): [`Run::metrics`] without what no column reports,
+    /// which is not computed. The sampled-data checks (`stability_along_run` and
+    /// `sampled_data` are `None`: the sub-step check integrates the run a second time), the
+    /// control effort and voltage ripple (`whole_voltage` and each window's `voltage` are
+    /// [`VoltageMetrics::NOT_COMPUTED`]) and the odometry estimate (`estimate` is `None`).
+    pub fn metrics_for_row(&self) -> RunSummary {
+        self.summarise(Detail::Row)
     }
 
-    fn summarise(&self, sampled_data: bool) -> RunSummary {
+    fn summarise(&self, detail: Detail) -> RunSummary {
+        let full = matches!(detail, Detail::Full);
         let end = self.records.last().map(|r| r.t).unwrap_or(0.0);
         let empty = ErrorMetrics {
             max_translation_error_m: f64::NAN,
@@ -177,7 +196,19 @@ impl Run {
             max_abs_voltage_v: f64::NAN,
             samples: 0,
         };
-        let hp = high_pass(&self.records, RIPPLE_CUTOFF_HZ);
+        // The voltage ripple's filtered voltages, for the windows' voltage metrics.
+        let hp = if full {
+            high_pass(&self.records, RIPPLE_CUTOFF_HZ)
+        } else {
+            Vec::new()
+        };
+        let voltage = |start: f64, end: f64| {
+            if full {
+                VoltageMetrics::over(&self.records, &hp, start, end)
+            } else {
+                VoltageMetrics::NOT_COMPUTED
+            }
+        };
         let errors = metrics::ErrorRows::new(&self.records);
         let whole = errors.window(0.0, end).unwrap_or(empty);
         let windows = self
@@ -188,10 +219,10 @@ impl Run {
                 start: w[0],
                 end: w[1],
                 metrics: errors.window(w[0], w[1]).unwrap_or(empty),
-                voltage: VoltageMetrics::over(&self.records, &hp, w[0], w[1]),
+                voltage: voltage(w[0], w[1]),
             })
             .collect();
-        let (stability_along_run, sampled_data) = if sampled_data {
+        let (stability_along_run, sampled_data) = if full {
             crate::sampled::for_run(self)
         } else {
             (None, None)
@@ -222,15 +253,15 @@ impl Run {
             derivative_evaluations: self.stats.derivative_evaluations,
             contact: self.contact.as_ref().map(ContactLog::doc),
             estimate: match self.scenario.measurement {
-                MeasurementSpec::Ideal => None,
-                MeasurementSpec::Odometry { .. } => Some(wheels_report::estimate(
+                MeasurementSpec::Odometry { .. } if full => Some(wheels_report::estimate(
                     &self.records,
                     &self.scenario.windows,
                     empty,
                 )),
+                _ => None,
             },
             reference_arrival_time_s: self.scenario.reference.arrival_time(),
-            whole_voltage: VoltageMetrics::over(&self.records, &hp, 0.0, end),
+            whole_voltage: voltage(0.0, end),
         }
     }
 }

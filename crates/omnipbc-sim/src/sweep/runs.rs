@@ -126,8 +126,8 @@ impl Prepared {
         let run = report::run_sharing(&s, self.reference.as_ref());
         let mut f: Vec<String> = vec![i.to_string(), run_seed(self.spec.seed, i).to_string()];
         f.extend(self.point(i).iter().map(|x| x.to_string()));
-        // The row reports no sampled-data check (METRIC_COLUMNS), so none is computed.
-        f.extend(metric_fields(&run.metrics_without_sampled_data()));
+        // The row reads only what its columns report (`metrics_for_row`).
+        f.extend(metric_fields(&run.metrics_for_row()));
         Ok(f.join(","))
     }
 }

@@ -109,7 +109,7 @@ fn sweep_rows_are_the_runs_alone() {
         let prep = Prepared::new(spec).expect("valid");
         for i in 0..3 {
             let s = prep.scenario(i).expect("valid");
-            let alone = report::run(&s).metrics_without_sampled_data();
+            let alone = report::run(&s).metrics_for_row();
             let row = prep.run_row(i).expect("runs");
             let h = prep.spec.header();
             let f: Vec<&str> = row.split(',').collect();

@@ -228,3 +228,53 @@ fn a_run_with_another_reference_has_it_checked() {
         "{e}"
     );
 }
+
+/// A sweep's row reads a summary without what no column reports (`metrics_for_row`): its
+/// fields are those of the full summary, on the nominal plant, the switched per-wheel plant
+/// and the experiment with odometry; and what it leaves out is really left out.
+#[test]
+fn a_row_summary_has_every_column_of_the_full_one() {
+    use omnipbc_sim::report;
+    use omnipbc_sim::scenario::Scenario;
+    use omnipbc_sim::summary::VoltageMetrics;
+    let files = [
+        ("paper-circle-nominal", PAPER),
+        (
+            "paper-circle",
+            include_str!("../../../../scenarios/paper-circle.toml"),
+        ),
+        (
+            "paper-experiment",
+            include_str!("../../../../scenarios/paper-experiment.toml"),
+        ),
+    ];
+    for (name, text) in files {
+        let s = Scenario::parse(text, name).expect("valid").0;
+        let run = report::run(&s);
+        let (full, row) = (run.metrics(), run.metrics_for_row());
+        let fields = |m| metric_fields(m).collect::<Vec<String>>();
+        assert_eq!(fields(&full), fields(&row), "{name}");
+        // The full summary has the voltage metrics (and the experiment its estimate).
+        assert!(full.whole_voltage.control_effort_v2s > 0.0, "{name}");
+        assert!(full
+            .windows
+            .iter()
+            .all(|w| w.voltage.voltage_ripple_v > 0.0));
+        assert_eq!(full.estimate.is_some(), name == "paper-experiment");
+        assert!(full.sampled_data.is_some(), "{name}");
+        // The row's are not computed.
+        assert!(row.whole_voltage.control_effort_v2s.is_nan(), "{name}");
+        assert!(row
+            .windows
+            .iter()
+            .all(|w| w.voltage.voltage_ripple_v.is_nan()));
+        assert_eq!(
+            row.whole_voltage.voltage_ripple_v.to_bits(),
+            VoltageMetrics::NOT_COMPUTED.voltage_ripple_v.to_bits()
+        );
+        assert!(
+            row.estimate.is_none() && row.sampled_data.is_none(),
+            "{name}"
+        );
+    }
+}
