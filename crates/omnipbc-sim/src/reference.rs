@@ -188,10 +188,20 @@ impl ReferenceSamples {
 /// A run's reference, read from [`ReferenceSamples`] where they hold it.
 #[derive(Clone, Copy, Debug)]
 pub struct Shared<'a> {
-    /// The run's reference.
-    pub reference: &'a ScenarioReference,
-    /// Its samples, if formed ([`ReferenceSamples::of`] the same reference).
-    pub samples: Option<&'a ReferenceSamples>,
+    reference: &'a ScenarioReference,
+    /// `Some` only for samples of `reference` itself ([`Shared::new`]).
+    samples: Option<&'a ReferenceSamples>,
+}
+
+impl<'a> Shared<'a> {
+    /// `reference`, read from `samples` if they are its own ([`ReferenceSamples::of`]);
+    /// samples of another reference are not read.
+    pub fn new(reference: &'a ScenarioReference, samples: Option<&'a ReferenceSamples>) -> Self {
+        Shared {
+            reference,
+            samples: samples.and_then(|r| r.of(reference)),
+        }
+    }
 }
 
 impl Trajectory<f64> for Shared<'_> {

@@ -68,12 +68,8 @@ pub fn reference_samples(s: &Scenario) -> Option<ReferenceSamples> {
 pub fn run_sharing(s: &Scenario, samples: Option<&ReferenceSamples>) -> Run {
     let model = s.model;
     let mut controller = s.controller.build(model);
-    let reference = Shared {
-        reference: &s.reference,
-        samples: samples.and_then(|r| r.of(&s.reference)),
-    };
     let (records, event_times, failure, stats, contact) =
-        simulate_on(s, &mut controller, &reference);
+        simulate_on(s, &mut controller, &Shared::new(&s.reference, samples));
     let lyapunov = if let Some((kp, kd)) = s.controller.law.spec().eq12_gains() {
         metrics::lyapunov_samples(&model, &Vector3::from(kp), &Vector3::from(kd), &records)
     } else {
@@ -116,11 +112,7 @@ pub fn simulate_with<C: omnipbc_core::Controller<f64>>(
     s: &Scenario,
     controller: &mut C,
 ) -> Simulated {
-    let reference = Shared {
-        reference: &s.reference,
-        samples: None,
-    };
-    simulate_on(s, controller, &reference)
+    simulate_on(s, controller, &Shared::new(&s.reference, None))
 }
 
 /// [`simulate_with`], the reference read through `reference`.

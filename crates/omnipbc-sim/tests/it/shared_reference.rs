@@ -41,10 +41,7 @@ fn stored_samples_are_the_reference_at_exact_instants_only() {
             assert!(samples.stored(t).is_none(), "t = {t}");
         }
         // Read through `Shared`, off the instants too, it is the reference.
-        let shared = Shared {
-            reference: &s.reference,
-            samples: samples.of(&s.reference),
-        };
+        let shared = Shared::new(&s.reference, Some(&samples));
         for t in [0.0, 0.5 * dt, 12.345, 30.0] {
             assert_eq!(shared.sample(t), s.reference.sample(t), "t = {t}");
         }
