@@ -778,59 +778,17 @@ struct Accel {
     motor: Vector3<f64>,
 }
 
-impl Plant for WheelsPlant {
-    type State = WheelsState;
-    type Mode = WheelsMode;
-
-    fn initial_state(&self, q0: &Vector3<f64>, q_dot0: &Vector3<f64>) -> WheelsState {
-        let mut x = WheelsState::zeros();
-        x.fixed_rows_mut::<3>(POSE).copy_from(q0);
-        x.fixed_rows_mut::<3>(VELOCITY).copy_from(q_dot0);
-        if self.options.armature_inductance.is_some() {
-            // Start from the steady current of zero voltage (i = -k_b omega / R_a), so that the
-            // electrical state agrees with the initial velocity.
-            let ra = self.model.params().motor().armature_resistance();
-            let v = self.rim_speeds(&x, self.contact_mode(&x));
-            for i in 0..3 {
-                x[CURRENT + i] = -self.emf_per_speed * v[i] / ra;
-            }
-        }
-        if self.options.backlash.is_some() {
-            // The motors turn with their wheels, each in the middle of its gap.
-            let v = self.rim_speeds(&x, self.contact_mode(&x));
-            x.fixed_rows_mut::<3>(MOTOR_SPEED).copy_from(&v);
-        }
-        x
-    }
-
-    fn mode(&self, x: &WheelsState) -> WheelsMode {
-        let contact = self.contact_mode(x);
-        let mut mode = WheelsMode::from(contact);
-        mode.gap = self.gap_mode(x);
-        if self.options.friction.is_some() {
-            let v = self.driven_speeds(x, contact);
-            for i in 0..3 {
-                mode.friction[i] = if v[i] == 0.0 {
-                    WheelFriction::Stuck
-                } else {
-                    WheelFriction::Slip(if v[i] > 0.0 { 1 } else { -1 })
-                };
-            }
-        }
-        mode
-    }
-
-    /// Stick-slip transitions: a turning wheel whose rim speed crossed zero sticks if the
-    /// force needed to hold it is within breakaway, else turns on; a stuck wheel breaks away
-    /// when the holding force exceeds breakaway (the largest excess first).
-    fn next_mode(
+impl WheelsPlant {
+    /// [`Plant::next_mode`] beyond its common case, from the contact mode at `x`.
+    #[inline(never)]
+    fn next_mode_general(
         &self,
         t: f64,
         x: &WheelsState,
         u: &Vector3<f64>,
         current: WheelsMode,
+        contact: ContactMode,
     ) -> WheelsMode {
-        let contact = self.contact_mode(x);
         let gap = self.gap_mode(x);
         // Contact transitions: a wheel whose angle crossed a transition is held there when the
         // rolling on both sides turns it back (Filippov's sliding condition); a held wheel is
@@ -899,6 +857,75 @@ impl Plant for WheelsPlant {
             }
         }
         mode
+    }
+}
+
+impl Plant for WheelsPlant {
+    type State = WheelsState;
+    type Mode = WheelsMode;
+
+    fn initial_state(&self, q0: &Vector3<f64>, q_dot0: &Vector3<f64>) -> WheelsState {
+        let mut x = WheelsState::zeros();
+        x.fixed_rows_mut::<3>(POSE).copy_from(q0);
+        x.fixed_rows_mut::<3>(VELOCITY).copy_from(q_dot0);
+        if self.options.armature_inductance.is_some() {
+            // Start from the steady current of zero voltage (i = -k_b omega / R_a), so that the
+            // electrical state agrees with the initial velocity.
+            let ra = self.model.params().motor().armature_resistance();
+            let v = self.rim_speeds(&x, self.contact_mode(&x));
+            for i in 0..3 {
+                x[CURRENT + i] = -self.emf_per_speed * v[i] / ra;
+            }
+        }
+        if self.options.backlash.is_some() {
+            // The motors turn with their wheels, each in the middle of its gap.
+            let v = self.rim_speeds(&x, self.contact_mode(&x));
+            x.fixed_rows_mut::<3>(MOTOR_SPEED).copy_from(&v);
+        }
+        x
+    }
+
+    fn mode(&self, x: &WheelsState) -> WheelsMode {
+        let contact = self.contact_mode(x);
+        let mut mode = WheelsMode::from(contact);
+        mode.gap = self.gap_mode(x);
+        if self.options.friction.is_some() {
+            let v = self.driven_speeds(x, contact);
+            for i in 0..3 {
+                mode.friction[i] = if v[i] == 0.0 {
+                    WheelFriction::Stuck
+                } else {
+                    WheelFriction::Slip(if v[i] > 0.0 { 1 } else { -1 })
+                };
+            }
+        }
+        mode
+    }
+
+    /// Stick-slip transitions: a turning wheel whose rim speed crossed zero sticks if the
+    /// force needed to hold it is within breakaway, else turns on; a stuck wheel breaks away
+    /// when the holding force exceeds breakaway (the largest excess first).
+    #[inline]
+    fn next_mode(
+        &self,
+        t: f64,
+        x: &WheelsState,
+        u: &Vector3<f64>,
+        current: WheelsMode,
+    ) -> WheelsMode {
+        let contact = self.contact_mode(x);
+        // The common case, asked after every step: without friction and backlash, no wheel
+        // held and no contact changed, the mode is `current`'s contact alone (the general
+        // rule below gives the same: no gap, nothing pinned, no friction state). Inlined into
+        // the loop, without the general rule's frame.
+        if contact == current.contact
+            && self.options.friction.is_none()
+            && self.options.backlash.is_none()
+            && !current.pinned.iter().any(|p| *p)
+        {
+            return WheelsMode::from(contact);
+        }
+        self.next_mode_general(t, x, u, current, contact)
     }
 
     /// A contact change of a plain mode (see `rk4_held`; other changes: `None`):
