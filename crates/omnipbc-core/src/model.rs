@@ -133,6 +133,11 @@ impl<T: Real> Model<T> {
     /// `R(theta)`, eq. (1): world from body.
     pub fn world_from_body(theta: T) -> Matrix3<T> {
         let (s, c) = theta.sin_cos();
+        Self::world_from_body_rotated(s, c)
+    }
+
+    /// [`Self::world_from_body`] for `(sin theta, cos theta) = (s, c)` given.
+    pub fn world_from_body_rotated(s: T, c: T) -> Matrix3<T> {
         let z = T::zero();
         Matrix3::new(c, -s, z, s, c, z, z, z, T::one())
     }
@@ -175,6 +180,11 @@ impl<T: Real> Model<T> {
     /// `B(theta) = R(theta) B_0` of eq. (5).
     pub fn input(&self, theta: T) -> Matrix3<T> {
         Self::world_from_body(theta) * self.body_input()
+    }
+
+    /// [`Self::input`] for `(sin theta, cos theta) = (s, c)` given (the same numbers).
+    pub fn input_rotated(&self, s: T, c: T) -> Matrix3<T> {
+        Self::world_from_body_rotated(s, c) * self.body_input()
     }
 
     /// `B(theta)^-1 = B_0^-1 R(theta)^T` in closed form. The rows of `B_0` are orthogonal,

@@ -305,6 +305,42 @@ pub struct Record {
     /// The controller's own state after this sample's update ([`Controller::state`]), if
     /// it has one.
     pub controller_state: Option<Vector3<f64>>,
+    /// `sin` and `cos` of `q.z`, formed once for the checks after the run (the passivity
+    /// balance's `B(theta)`).
+    pub heading_sin_cos: HeadingSinCos,
+}
+
+/// `(sin theta, cos theta)` with the bits of the `theta` they are of. A record copied with
+/// another pose (`Record { q, ..*r }`) carries a pair of the old heading; [`Self::of`] sees
+/// that by the bits and computes the new one, so the pair read is always `theta.sin_cos()`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct HeadingSinCos {
+    bits: u64,
+    sin: f64,
+    cos: f64,
+}
+
+impl HeadingSinCos {
+    /// The pair of `theta` (through [`crate::plant::heading_sin_cos`]: after the plant's
+    /// acceleration at the same state, no second `sin_cos`).
+    pub fn new(theta: f64) -> Self {
+        let (sin, cos) = crate::plant::heading_sin_cos(theta);
+        Self {
+            bits: theta.to_bits(),
+            sin,
+            cos,
+        }
+    }
+
+    /// `theta.sin_cos()`: the pair held if it is `theta`'s, else computed.
+    #[inline]
+    pub fn of(&self, theta: f64) -> (f64, f64) {
+        if self.bits == theta.to_bits() {
+            (self.sin, self.cos)
+        } else {
+            theta.sin_cos()
+        }
+    }
 }
 
 /// A mode change located inside the run.
@@ -722,6 +758,7 @@ where
                 command,
                 u,
                 controller_state: controller.state(),
+                heading_sin_cos: HeadingSinCos::new(q.z),
             });
             if let Some(cause) = divergence(&q, &q_dot, &u, &r, cfg) {
                 failure = Some(Failure { t, cause });

@@ -64,7 +64,8 @@ pub fn passivity_samples(
     // sin_cos and one dissipation a row).
     let mut prev = None;
     for (k, r) in records.iter().enumerate() {
-        let b = plant.input(r.q.z);
+        let (s, c) = r.heading_sin_cos.of(r.q.z);
+        let b = plant.input_rotated(s, c);
         let d_b = dissipation(plant, &r.q_dot);
         if let Some((b_a, d_a)) = prev {
             let a = &records[k - 1];

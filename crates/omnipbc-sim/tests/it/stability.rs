@@ -219,3 +219,33 @@ fn issue18_passivity_holds_on_the_paper_runs_with_w_d_as_margin() {
         eprintln!("{}: {p:?}", s.name);
     }
 }
+
+/// The heading's `sin_cos` a record keeps for the passivity balance is `q.z.sin_cos()` bit
+/// for bit, on the nominal plant (whose step shares it) and on the switched per-wheel plant;
+/// a record copied with another pose (`Record { q, ..*r }`, as the odometry estimate and the
+/// plots do) gets its own heading's pair, not the stale one it carries.
+#[test]
+fn a_records_heading_sin_cos_is_its_own_headings() {
+    let switched = include_str!("../../../../scenarios/paper-circle.toml");
+    for (name, text) in [("nominal", PAPER), ("switched", switched)] {
+        let s = Scenario::parse(text, "paper.toml").expect("valid").0;
+        let run = report::run(&s);
+        assert!(run.failure.is_none(), "{name}");
+        let bits = |(a, b): (f64, f64)| (a.to_bits(), b.to_bits());
+        for r in &run.records {
+            let held = r.heading_sin_cos.of(r.q.z);
+            assert_eq!(bits(held), bits(r.q.z.sin_cos()), "{name} t = {}", r.t);
+            let moved = sim::Record {
+                q: r.q + Vector3::new(0.0, 0.0, 0.25),
+                ..*r
+            };
+            let theirs = moved.heading_sin_cos.of(moved.q.z);
+            assert_eq!(
+                bits(theirs),
+                bits(moved.q.z.sin_cos()),
+                "{name} t = {}",
+                r.t
+            );
+        }
+    }
+}
