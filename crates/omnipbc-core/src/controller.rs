@@ -128,11 +128,20 @@ impl<T: Real> EnergyShaping<T> {
     }
 }
 
-impl<T: Real> Controller<T> for EnergyShaping<T> {
-    fn update(&mut self, meas: &Measurement<T>, r: &RefSample<T>) -> ControlOutput<T> {
+impl<T: Real> EnergyShaping<T> {
+    /// [`Controller::update`] with `(s, c) = (sin theta, cos theta)` of the measured heading
+    /// `meas.q.z` given, for a caller that has formed them already (the simulator, whose
+    /// plant takes the same `sin_cos` at the same state). `update` is this with
+    /// `meas.q.z.sin_cos()`: the same numbers.
+    #[inline]
+    pub fn update_rotated(
+        &self,
+        meas: &Measurement<T>,
+        r: &RefSample<T>,
+        s: T,
+        c: T,
+    ) -> ControlOutput<T> {
         let m = &self.model;
-        // B^-1 = B_0^-1 R(theta)^T with one sin_cos, applied to each world-frame part.
-        let (s, c) = meas.q.z.sin_cos();
         let e = meas.q - r.q;
         let u_ff_acc = m.voltages_for(s, c, &r.q_ddot.component_mul(&m.mass_diag())); // eq. (11), M q_d''
         let u_ff_vel = m.voltages_for(s, c, &m.coriolis_damping(meas.q_dot.z, &r.q_dot)); // eq. (11), (C + D) q_d'
@@ -144,5 +153,14 @@ impl<T: Real> Controller<T> for EnergyShaping<T> {
             -m.voltages_for(s, c, &e_dot.component_mul(&self.kd))
         };
         ControlOutput::from_parts(u_ff_acc, u_ff_vel, u_shaping, u_damping)
+    }
+}
+
+impl<T: Real> Controller<T> for EnergyShaping<T> {
+    #[inline]
+    fn update(&mut self, meas: &Measurement<T>, r: &RefSample<T>) -> ControlOutput<T> {
+        // B^-1 = B_0^-1 R(theta)^T with one sin_cos, applied to each world-frame part.
+        let (s, c) = meas.q.z.sin_cos();
+        self.update_rotated(meas, r, s, c)
     }
 }

@@ -29,7 +29,12 @@ pub enum AnyController {
 impl Controller<f64> for AnyController {
     fn update(&mut self, meas: &Measurement<f64>, r: &RefSample<f64>) -> ControlOutput<f64> {
         match self {
-            AnyController::EnergyShaping(c) => c.update(meas, r),
+            // The heading's sin_cos through the one the plant shares at the same state
+            // (the same numbers as `update`'s own).
+            AnyController::EnergyShaping(c) => {
+                let (s, cos) = crate::plant::heading_sin_cos(meas.q.z);
+                c.update_rotated(meas, r, s, cos)
+            }
             AnyController::ComputedTorque(c) => c.update(meas, r),
             AnyController::PRegulator(c) => c.update(meas, r),
             AnyController::Kinematic(c) => c.update(meas, r),

@@ -247,3 +247,44 @@ fn kinematic_tracks_a_line() {
     let last = rec.last().unwrap();
     assert!((last.q - last.reference.q).amax() < 1e-3 * e0.amax());
 }
+
+/// The simulator's eq. (11) takes the measured heading's `sin_cos` through the one its plant
+/// shares (`EnergyShaping::update_rotated`): its voltages equal the core controller's own
+/// `update` bit for bit at every record of the paper's nominal run, with the ideal sensor
+/// (the measured heading is the plant's) and with pose noise (it is not), each record asked
+/// twice (the second time the shared value is the measured heading's).
+#[test]
+fn the_simulators_eq_11_is_the_core_controllers_bit_for_bit() {
+    let paper = include_str!("../../../../scenarios/paper-circle-nominal.toml");
+    let noisy = format!("{paper}\n[sensor]\npose_noise = [0.001, 0.001, 0.002]\nseed = 7\n");
+    for (text, noise) in [(paper.to_string(), false), (noisy, true)] {
+        let s = omnipbc_sim::scenario::Scenario::parse(&text, "paper.toml")
+            .unwrap()
+            .0;
+        let run = omnipbc_sim::report::run(&s);
+        assert!(run.failure.is_none());
+        let mut any = s.controller.build(s.model);
+        assert!(matches!(
+            any,
+            omnipbc_sim::controllers::AnyController::EnergyShaping(_)
+        ));
+        let mut core = EnergyShaping::passivity(s.model, Vector3::new(20.0, 20.0, 20.0));
+        let mut noisy_rows = 0;
+        for r in &run.records {
+            noisy_rows += usize::from(r.measurement.q.z != r.q.z);
+            let expected = core.update(&r.measurement, &r.reference).u;
+            for _ in 0..2 {
+                let got = any.update(&r.measurement, &r.reference).u;
+                assert_eq!(
+                    got.map(f64::to_bits),
+                    expected.map(f64::to_bits),
+                    "t = {}",
+                    r.t
+                );
+            }
+        }
+        // With noise the measured heading is another than the plant's at (almost) every row.
+        assert_eq!(noisy_rows > 2900, noise, "{noisy_rows}");
+        assert!(noise || noisy_rows == 0, "{noisy_rows}");
+    }
+}
