@@ -98,9 +98,14 @@ struct PageData<'a> {
 /// `data` as compact JSON, with `</` written `<\/` so that no string ends the script element
 /// early (serde_json writes non-finite numbers as `null`).
 fn to_json(data: &impl Serialize) -> String {
-    serde_json::to_string(data)
-        .unwrap_or_else(|_| "null".to_string())
-        .replace("</", "<\\/")
+    let json = serde_json::to_string(data).unwrap_or_else(|_| "null".to_string());
+    // The data are numbers but for a few names: a look for `</` (a vectorised search) spares
+    // the copy that `replace` makes of the whole text where there is none.
+    if json.contains("</") {
+        json.replace("</", "<\\/")
+    } else {
+        json
+    }
 }
 
 /// `v` rounded to `decimals` places (a non-finite value stays non-finite: `null`).
@@ -399,7 +404,7 @@ fn run_plots(run: &Run) -> Vec<Plot<'static>> {
 }
 
 /// The data of a run's page (its one track and its time plots).
-fn run_data(run: &Run) -> String {
+pub fn run_data(run: &Run) -> String {
     let s = &run.scenario;
     let robot = s.true_robot.unwrap_or(s.robot);
     to_json(&PageData {
@@ -518,10 +523,17 @@ fn figures_html(names: &[&str]) -> String {
     )
 }
 
-/// Writes `dir/report.html` for one run.
-pub fn write_run(dir: &Path, run: &Run, summary: &RunSummary, plots: bool) -> std::io::Result<()> {
+/// Writes `dir/report.html` for one run, with the page's data `data` formed by [`run_data`]
+/// (most of the work, and independent of the summary: `omnipbc run` forms it beside the
+/// checks).
+pub fn write_run(
+    dir: &Path,
+    run: &Run,
+    summary: &RunSummary,
+    plots: bool,
+    data: &str,
+) -> std::io::Result<()> {
     let s = &run.scenario;
-    let data = run_data(run);
     let mut body = format!(
         "<h1>{}</h1><p class=\"sub\">omnipbc run: {} samples, {} s, controller {}{}</p>",
         esc(&s.name),
@@ -546,7 +558,7 @@ pub fn write_run(dir: &Path, run: &Run, summary: &RunSummary, plots: bool) -> st
             "energy",
         ]));
     }
-    write_page_file(&dir.join("report.html"), &s.name, &body, &data)
+    write_page_file(&dir.join("report.html"), &s.name, &body, data)
 }
 
 /// Writes `dir/report.html` for a comparison: every controller's robot on one stage.
