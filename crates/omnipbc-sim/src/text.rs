@@ -196,6 +196,7 @@ impl DisplayWriter {
     }
 
     /// Appends one byte (a separator).
+    #[inline]
     pub fn push_byte(&mut self, b: u8) {
         self.out.push(b);
     }
