@@ -37,8 +37,8 @@ fn write_timeseries(dir: &Path, run: &Run) -> Result<(), String> {
         .map_err(|e| format!("{}: {e}", csv_path.display()))
 }
 
-/// Writes `metrics.json` and the plots; the plots are drawn on a second thread while the
-/// file is written.
+/// Writes `metrics.json` and the plots: the file on a second thread while the plots are
+/// drawn (their six figures themselves on the two cores, [`run_plots::write_all`]).
 fn write_files_with(dir: &Path, run: &Run, summary: &RunSummary, plot: bool) -> Result<(), String> {
     let files = || -> Result<(), String> {
         let json_path = dir.join("metrics.json");

@@ -328,6 +328,44 @@ pub(crate) fn guarded<T>(what: &str, f: impl FnOnce() -> Result<T>) -> Result<T>
     }
 }
 
+/// Calls `f` on every item of `items` on up to two threads (the cores of the machines this
+/// runs on; each thread takes the next item not yet taken, so a long figure does not hold up
+/// the others) and returns the first error in the items' order. A panic in `f` reaches the
+/// caller with its own message (for [`guarded`]).
+pub(crate) fn each_on_cores<T: Sync>(
+    items: &[T],
+    f: impl Fn(&T) -> Result<()> + Sync,
+) -> Result<()> {
+    use std::sync::atomic::{AtomicUsize, Ordering};
+    let threads = std::thread::available_parallelism()
+        .map_or(1, |n| n.get())
+        .clamp(1, 2)
+        .min(items.len().max(1));
+    let next = AtomicUsize::new(0);
+    let work = || {
+        let mut done = Vec::new();
+        loop {
+            let i = next.fetch_add(1, Ordering::Relaxed);
+            let Some(item) = items.get(i) else { break };
+            done.push((i, f(item)));
+        }
+        done
+    };
+    let mut results = std::thread::scope(|scope| {
+        let others: Vec<_> = (1..threads).map(|_| scope.spawn(work)).collect();
+        let mut all = work();
+        for h in others {
+            match h.join() {
+                Ok(done) => all.extend(done),
+                Err(payload) => std::panic::resume_unwind(payload),
+            }
+        }
+        all
+    });
+    results.sort_by_key(|(i, _)| *i);
+    results.into_iter().try_for_each(|(_, r)| r)
+}
+
 /// A figure that can be drawn on any plotters backend (PNG and SVG share one drawing).
 pub(crate) trait Drawing {
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<()>;
@@ -362,6 +400,40 @@ pub(crate) fn png_and_svg(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn each_on_cores_calls_every_item_once_and_returns_the_first_error_in_order() {
+        use std::sync::atomic::{AtomicUsize, Ordering};
+        let calls: Vec<AtomicUsize> = (0..7).map(|_| AtomicUsize::new(0)).collect();
+        let items: Vec<usize> = (0..7).collect();
+        let r = each_on_cores(&items, |&i| {
+            calls[i].fetch_add(1, Ordering::Relaxed);
+            // The later item fails fast, the earlier one slowly: the order decides, not time.
+            match i {
+                1 => {
+                    std::thread::sleep(std::time::Duration::from_millis(20));
+                    Err(anyhow!("item 1"))
+                }
+                4 => Err(anyhow!("item 4")),
+                _ => Ok(()),
+            }
+        });
+        assert_eq!(r.unwrap_err().to_string(), "item 1");
+        assert!(calls.iter().all(|c| c.load(Ordering::Relaxed) == 1));
+        assert!(each_on_cores(&items, |_| Ok(())).is_ok());
+        assert!(each_on_cores(&[] as &[usize], |_| Err(anyhow!("none"))).is_ok());
+        // A panic in any item reaches `guarded` with its own message.
+        let e = guarded("the test", || {
+            each_on_cores(&items, |&i| {
+                if i == 5 {
+                    panic!("figure 5 broke");
+                }
+                Ok(())
+            })
+        })
+        .unwrap_err();
+        assert!(e.to_string().contains("figure 5 broke"), "{e}");
+    }
 
     #[test]
     fn lines_are_cut_at_reversals_only() {

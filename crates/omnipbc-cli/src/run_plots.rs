@@ -359,19 +359,18 @@ fn both(dir: &Path, name: &str, size: (u32, u32), run: &Run, fig: Figure) -> Res
 pub fn write_all(dir: &Path, run: &Run) -> Result<()> {
     guarded("the run", || {
         register_font()?;
-        both(
-            dir,
-            "trajectory",
-            (800 + LEGEND_WIDTH, 800),
-            run,
-            Figure::Trajectory,
-        )?;
-        both(dir, "pose", (1000, 1000), run, Figure::Pose)?;
-        both(dir, "velocities", (1000, 1000), run, Figure::Velocities)?;
         let errors_height = if switched(run) { 1200 } else { 800 };
-        both(dir, "errors", (1000, errors_height), run, Figure::Errors)?;
-        both(dir, "voltages", (1000, 500), run, Figure::Voltages)?;
-        both(dir, "energy", (1000, 1300), run, Figure::Energy)?;
-        Ok(())
+        let figures = [
+            ("trajectory", (800 + LEGEND_WIDTH, 800), Figure::Trajectory),
+            ("pose", (1000, 1000), Figure::Pose),
+            ("velocities", (1000, 1000), Figure::Velocities),
+            ("errors", (1000, errors_height), Figure::Errors),
+            ("voltages", (1000, 500), Figure::Voltages),
+            ("energy", (1000, 1300), Figure::Energy),
+        ];
+        // The figures are independent files: drawn on the two cores.
+        crate::plots::each_on_cores(&figures, |(name, size, fig)| {
+            both(dir, name, *size, run, *fig)
+        })
     })
 }
