@@ -277,15 +277,17 @@ fn write_plots(dir: &Path, runs: &[&Run]) -> Result<()> {
 pub(crate) fn write_overlays(dir: &Path, runs: &[&Run], labels: &[&str]) -> Result<()> {
     crate::plots::guarded("the comparison", || {
         plots::register_font()?;
-        for (name, voltages) in [("errors", false), ("voltages", true)] {
-            let fig = Overlay {
-                runs,
-                labels,
-                voltages,
-            };
-            plots::png_and_svg(dir, name, (1000, 800), &fig)?;
-        }
-        Ok(())
+        plots::each_on_cores(
+            &[("errors", false), ("voltages", true)],
+            |&(name, voltages)| {
+                let fig = Overlay {
+                    runs,
+                    labels,
+                    voltages,
+                };
+                plots::png_and_svg(dir, name, (1000, 800), &fig)
+            },
+        )
     })
 }
 
