@@ -277,17 +277,17 @@ fn write_plots(dir: &Path, runs: &[&Run]) -> Result<()> {
 pub(crate) fn write_overlays(dir: &Path, runs: &[&Run], labels: &[&str]) -> Result<()> {
     crate::plots::guarded("the comparison", || {
         plots::register_font()?;
-        plots::each_on_cores(
-            &[("errors", false), ("voltages", true)],
-            |&(name, voltages)| {
-                let fig = Overlay {
-                    runs,
-                    labels,
-                    voltages,
-                };
-                plots::png_and_svg(dir, name, (1000, 800), &fig)
-            },
-        )
+        // Two figures, two files each: the four drawings on the two cores.
+        let files = [("errors", false), ("voltages", true)]
+            .map(|f| [(f, plots::Format::Png), (f, plots::Format::Svg)]);
+        plots::each_on_cores(files.as_flattened(), |&((name, voltages), format)| {
+            let fig = Overlay {
+                runs,
+                labels,
+                voltages,
+            };
+            plots::draw_file(dir, name, (1000, 800), &fig, format)
+        })
     })
 }
 

@@ -371,30 +371,61 @@ pub(crate) trait Drawing {
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<()>;
 }
 
-/// Draws `fig` into `dir/name.png` and `dir/name.svg`, `size` pixels.
+/// The two files of a figure.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum Format {
+    Png,
+    Svg,
+}
+
+/// Draws `fig` into `dir/name.png` and `dir/name.svg`, `size` pixels: the two drawings on
+/// the two cores ([`each_on_cores`]).
 pub(crate) fn png_and_svg(
     dir: &Path,
     name: &str,
     size: (u32, u32),
-    fig: &impl Drawing,
+    fig: &(impl Drawing + Sync),
 ) -> Result<()> {
-    let png_path = dir.join(format!("{name}.png"));
-    {
-        let root = BitMapBackend::new(&png_path, size).into_drawing_area();
-        fig.draw(&root)?;
-        root.present()
-            .map_err(err)
-            .with_context(|| format!("writing {}", png_path.display()))?;
+    each_on_cores(&[Format::Png, Format::Svg], |&format| {
+        draw_file(dir, name, size, fig, format)
+    })
+}
+
+/// Draws `fig` into `dir/name.png` or `dir/name.svg`, `size` pixels.
+pub(crate) fn draw_file(
+    dir: &Path,
+    name: &str,
+    size: (u32, u32),
+    fig: &impl Drawing,
+    format: Format,
+) -> Result<()> {
+    let path = dir.join(format!(
+        "{name}.{}",
+        match format {
+            Format::Png => "png",
+            Format::Svg => "svg",
+        }
+    ));
+    match format {
+        Format::Png => present(
+            BitMapBackend::new(&path, size).into_drawing_area(),
+            fig,
+            &path,
+        ),
+        Format::Svg => present(SVGBackend::new(&path, size).into_drawing_area(), fig, &path),
     }
-    let svg_path = dir.join(format!("{name}.svg"));
-    {
-        let root = SVGBackend::new(&svg_path, size).into_drawing_area();
-        fig.draw(&root)?;
-        root.present()
-            .map_err(err)
-            .with_context(|| format!("writing {}", svg_path.display()))?;
-    }
-    Ok(())
+}
+
+/// Draws `fig` on `root` and writes the file, `path`.
+fn present<DB: DrawingBackend>(
+    root: DrawingArea<DB, Shift>,
+    fig: &impl Drawing,
+    path: &Path,
+) -> Result<()> {
+    fig.draw(&root)?;
+    root.present()
+        .map_err(err)
+        .with_context(|| format!("writing {}", path.display()))
 }
 
 #[cfg(test)]

@@ -2,7 +2,7 @@
 //! `energy`), each written as PNG and SVG with the primitives of [`crate::plots`].
 
 use crate::plots::{
-    err, guarded, legend, line_panel, png_and_svg, range, register_font, tick_label, Drawing,
+    draw_file, err, guarded, legend, line_panel, range, register_font, tick_label, Drawing, Format,
     Series, COLORS, DESIRED, LEGEND_WIDTH, LIGHT,
 };
 use anyhow::Result;
@@ -350,10 +350,6 @@ impl Drawing for RunFigure<'_> {
     }
 }
 
-fn both(dir: &Path, name: &str, size: (u32, u32), run: &Run, fig: Figure) -> Result<()> {
-    png_and_svg(dir, name, size, &RunFigure(fig, run))
-}
-
 /// Writes `trajectory`, `pose`, `velocities`, `errors`, `voltages` and `energy` as PNG and
 /// SVG into `dir`.
 pub fn write_all(dir: &Path, run: &Run) -> Result<()> {
@@ -368,9 +364,14 @@ pub fn write_all(dir: &Path, run: &Run) -> Result<()> {
             ("voltages", (1000, 500), Figure::Voltages),
             ("energy", (1000, 1300), Figure::Energy),
         ];
-        // The figures are independent files: drawn on the two cores.
-        crate::plots::each_on_cores(&figures, |(name, size, fig)| {
-            both(dir, name, *size, run, *fig)
+        // The twelve files are independent drawings: on the two cores, each thread taking the
+        // next one.
+        let files: Vec<_> = figures
+            .iter()
+            .flat_map(|&f| [(f, Format::Png), (f, Format::Svg)])
+            .collect();
+        crate::plots::each_on_cores(&files, |&((name, size, fig), format)| {
+            draw_file(dir, name, size, &RunFigure(fig, run), format)
         })
     })
 }

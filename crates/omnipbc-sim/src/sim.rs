@@ -321,8 +321,8 @@ pub struct HeadingSinCos {
 }
 
 impl HeadingSinCos {
-    /// The pair of `theta` (through [`crate::plant::heading_sin_cos`]: after the plant's
-    /// acceleration at the same state, no second `sin_cos`).
+    /// The pair of `theta`, through the plants' shared `sin_cos` (`plant::heading_sin_cos`:
+    /// after the plant's acceleration at the same state, no second one).
     pub fn new(theta: f64) -> Self {
         let (sin, cos) = crate::plant::heading_sin_cos(theta);
         Self {
