@@ -85,24 +85,19 @@ pub fn run(file: &Path, out: &Path, force: bool, plot: bool, mcap: bool) -> Resu
     // The checks, and timeseries.csv's hundred thousand numbers, on the two cores at once;
     // whichever of the two ends first then forms report.html's data (which needs neither).
     let page_data = std::sync::OnceLock::new();
-    let page_job = || {
-        let _ = page_data.get_or_init(|| crate::report_html::run_data(&run));
-    };
+    let page_json = || page_data.get_or_init(|| crate::report_html::run_data(&run));
     let (summary, csv) = both(
         || {
             let summary = run.metrics();
-            page_job();
+            page_json();
             summary
         },
         || {
             let csv = write_timeseries(staging.path(), &run);
-            page_job();
+            page_json();
             csv
         },
     );
-    let page_data = page_data
-        .into_inner()
-        .unwrap_or_else(|| crate::report_html::run_data(&run));
     if let Some(st) = summary.stability.filter(|st| !st.identity_holds) {
         eprintln!(
             "note: {}: the eq. (12) residual |dV/dt + e'^T (D + K_d) e'| exceeds round-off: max {:.3e}, relative {:.3e} > {:.0e} (the plant differs from the controller's model, or the voltage limit acted)",
@@ -127,7 +122,7 @@ pub fn run(file: &Path, out: &Path, force: bool, plot: bool, mcap: bool) -> Resu
         let (files, page) = both(
             || write_files_with(sp, &run, &summary, plot),
             || -> Result<(), String> {
-                crate::report_html::write_run(sp, &run, &summary, plot, &page_data)
+                crate::report_html::write_run(sp, &run, &summary, plot, page_json())
                     .map_err(|e| format!("{}: {e}", sp.join("report.html").display()))?;
                 if mcap {
                     crate::mcap_out::write(&sp.join("run.mcap"), &run)?;

@@ -378,6 +378,15 @@ pub(crate) enum Format {
     Svg,
 }
 
+impl Format {
+    fn extension(self) -> &'static str {
+        match self {
+            Format::Png => "png",
+            Format::Svg => "svg",
+        }
+    }
+}
+
 /// Draws `fig` into `dir/name.png` and `dir/name.svg`, `size` pixels: the two drawings on
 /// the two cores ([`each_on_cores`]).
 pub(crate) fn png_and_svg(
@@ -399,13 +408,7 @@ pub(crate) fn draw_file(
     fig: &impl Drawing,
     format: Format,
 ) -> Result<()> {
-    let path = dir.join(format!(
-        "{name}.{}",
-        match format {
-            Format::Png => "png",
-            Format::Svg => "svg",
-        }
-    ));
+    let path = dir.join(format!("{name}.{}", format.extension()));
     match format {
         Format::Png => present(
             BitMapBackend::new(&path, size).into_drawing_area(),

@@ -126,9 +126,6 @@ impl<T: Real> EnergyShaping<T> {
     pub fn kd(&self) -> Vector3<T> {
         self.kd
     }
-}
-
-impl<T: Real> EnergyShaping<T> {
     /// [`Controller::update`] with `(s, c) = (sin theta, cos theta)` of the measured heading
     /// `meas.q.z` given, for a caller that has formed them already (the simulator, whose
     /// plant takes the same `sin_cos` at the same state). `update` is this with

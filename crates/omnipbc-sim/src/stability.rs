@@ -60,8 +60,8 @@ pub fn passivity_samples(
 ) -> Vec<PassivitySample> {
     let mut out = Vec::with_capacity(records.len());
     let (mut supplied, mut dissipated, mut exchanged) = (0.0, 0.0, 0.0);
-    // B(theta) and q'^T D q' of the previous row, kept for its left end (one B, one
-    // sin_cos and one dissipation a row).
+    // B(theta) and q'^T D q' of the previous row, kept for its left end (one B and one
+    // dissipation a row; B from the heading's sin_cos the record keeps).
     let mut prev = None;
     for (k, r) in records.iter().enumerate() {
         let (s, c) = r.heading_sin_cos.of(r.q.z);

@@ -780,6 +780,9 @@ struct Accel {
 
 impl WheelsPlant {
     /// [`Plant::next_mode`] beyond its common case, from the contact mode at `x`.
+    /// Stick-slip transitions: a turning wheel whose rim speed crossed zero sticks if the
+    /// force needed to hold it is within breakaway, else turns on; a stuck wheel breaks away
+    /// when the holding force exceeds breakaway (the largest excess first).
     #[inline(never)]
     fn next_mode_general(
         &self,
@@ -902,9 +905,8 @@ impl Plant for WheelsPlant {
         mode
     }
 
-    /// Stick-slip transitions: a turning wheel whose rim speed crossed zero sticks if the
-    /// force needed to hold it is within breakaway, else turns on; a stuck wheel breaks away
-    /// when the holding force exceeds breakaway (the largest excess first).
+    /// Contact changes, and with friction stick-slip transitions
+    /// ([`WheelsPlant::next_mode_general`]).
     #[inline]
     fn next_mode(
         &self,
