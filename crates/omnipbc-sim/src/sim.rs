@@ -512,22 +512,25 @@ impl<P: Plant> Integrate<'_, P> {
         }
     }
 
-    /// Advances from `(t0, x0)` to exactly `t1` from mode `mode`, locating every mode change
-    /// ([`Plant::next_mode`]) as an event; `mode` is the mode at `t1` on return. `held`: the
+    /// Advances `x` from `(t0, x)` to exactly `t1` from mode `mode`, in place, locating every
+    /// mode change ([`Plant::next_mode`]) as an event; `x` and `mode` are the state and the
+    /// mode at `t1` on return (on an error, where it stopped). `held`: the
     /// voltage `u_of` returns does not depend on `(t, x)` (a sampled controller's hold).
+    /// `start`: what [`Plant::next_mode`] gives at `(t0, x0)` from `mode` under that held
+    /// voltage, where the caller has asked already (the loop does, for its row).
     #[allow(clippy::too_many_arguments)]
     fn advance(
         &mut self,
         u_of: &mut impl FnMut(f64, &P::State) -> Vector3<f64>,
         held: bool,
         t0: f64,
-        x0: &P::State,
+        x: &mut P::State,
         t1: f64,
         mode: &mut P::Mode,
+        mut start: Option<P::Mode>,
         events: &mut Vec<Event<P::Mode>>,
-    ) -> Result<P::State, IntegrationError> {
+    ) -> Result<(), IntegrationError> {
         let mut t = t0;
-        let mut x = *x0;
         let n_rk4 = match self.stepper {
             Stepper::Fixed { step, .. } => ((t1 - t0) / step - 1e-9).ceil().max(1.0),
             Stepper::Dopri5(_) => 0.0,
@@ -559,7 +562,10 @@ impl<P: Plant> Integrate<'_, P> {
             // controller inside the loop `u_of` runs the law (which may keep state), so it is
             // asked again rather than reused.
             if !(held && checked) {
-                let now = next(u_of, t, &x, *mode);
+                let now = match start.take() {
+                    Some(now) if held => now,
+                    _ => next(u_of, t, x, *mode),
+                };
                 if now != *mode {
                     events.push(Event {
                         t,
@@ -580,7 +586,7 @@ impl<P: Plant> Integrate<'_, P> {
                     };
                     let h = target - t;
                     self.stats.accepted_steps += 1;
-                    (target, self.trial(u_of, held, mode_c, t, &x, h))
+                    (target, self.trial(u_of, held, mode_c, t, x, h))
                 }
                 Stepper::Dopri5(d) => {
                     let evals = &mut self.stats.derivative_evaluations;
@@ -589,7 +595,7 @@ impl<P: Plant> Integrate<'_, P> {
                         let u = u_of(tt, xx);
                         plant.derivative(tt, xx, mode_c, &u)
                     };
-                    let r = d.step(&mut f, t, &x, t1)?;
+                    let r = d.step(&mut f, t, x, t1)?;
                     self.stats.accepted_steps = d.accepted;
                     self.stats.rejected_steps = d.rejected;
                     r
@@ -600,7 +606,7 @@ impl<P: Plant> Integrate<'_, P> {
             }
             if next(u_of, t_new, &x_new, mode_c) == mode_c {
                 t = t_new;
-                x = x_new;
+                *x = x_new;
                 i += 1.0;
                 checked = true;
                 continue;
@@ -614,8 +620,8 @@ impl<P: Plant> Integrate<'_, P> {
             // wrong sign, only midpoints: never more trials than about twice bisection's.
             let (mut lo, mut hi) = (0.0, t_new - t);
             let mut x_hi = x_new;
-            let residual = |xx: &P::State| plant.event_residual(&x, &x_new, mode_c, xx);
-            let mut r_lo = residual(&x);
+            let residual = |xx: &P::State| plant.event_residual(x, &x_new, mode_c, xx);
+            let mut r_lo = residual(x);
             let mut r_hi = residual(&x_new);
             let mut guesses = 0;
             let mut kept = 0i8; // -1: lo kept by the last trial, +1: hi kept
@@ -629,7 +635,7 @@ impl<P: Plant> Integrate<'_, P> {
                 };
                 guesses += usize::from(guess.is_some());
                 let mid = guess.unwrap_or(0.5 * (lo + hi));
-                let x_mid = self.trial(u_of, held, mode_c, t, &x, mid);
+                let x_mid = self.trial(u_of, held, mode_c, t, x, mid);
                 let r_mid = residual(&x_mid);
                 if next(u_of, t + mid, &x_mid, mode_c) == mode_c {
                     lo = mid;
@@ -663,9 +669,9 @@ impl<P: Plant> Integrate<'_, P> {
             } else {
                 t += hi;
             }
-            x = x_hi;
+            *x = x_hi;
         }
-        Ok(x)
+        Ok(())
     }
 }
 
@@ -743,7 +749,8 @@ where
             // What reaches the motors over this interval: `u` itself, or with a delay an
             // earlier voltage, and from `t + fraction` on the next one in the queue.
             let (u, then) = if continuous { (u, None) } else { line.push(u) };
-            // The mode the held voltage leads to (recorded as an event when advancing).
+            // The mode the held voltage leads to (recorded as an event when advancing, which
+            // takes it from here instead of asking again).
             let mode_now = plant.next_mode(t, &x, &u, mode);
             let q = plant.pose(&x);
             let q_dot = plant.velocity(&x);
@@ -771,8 +778,7 @@ where
             let result = if continuous {
                 // The controller inside the loop, stopping at reference breakpoints.
                 let mut ta = t;
-                let mut xa = x;
-                let mut res = Ok(xa);
+                let mut res = Ok(());
                 while ta < t_next {
                     let tb = match reference.next_breakpoint(ta) {
                         // The trait's rule is "strictly after t": a breakpoint at or before
@@ -796,12 +802,18 @@ where
                         };
                         omnipbc_core::sample(tt, &rr, &mut at, &mut *controller, &mut *actuator).u
                     };
-                    res = integ.advance(&mut u_of, false, ta, &xa, tb, &mut mode, &mut events);
+                    res = integ.advance(
+                        &mut u_of,
+                        false,
+                        ta,
+                        &mut x,
+                        tb,
+                        &mut mode,
+                        None,
+                        &mut events,
+                    );
                     match res {
-                        Ok(xb) => {
-                            xa = xb;
-                            ta = tb;
-                        }
+                        Ok(()) => ta = tb,
                         Err(_) => break,
                     }
                 }
@@ -811,18 +823,39 @@ where
                 // the arrival exactly, as it does at the sample instants.
                 let tb = t + fraction;
                 let mut first = |_t: f64, _x: &P::State| u;
+                let start = Some(mode_now);
                 integ
-                    .advance(&mut first, true, t, &x, tb, &mut mode, &mut events)
-                    .and_then(|xb| {
+                    .advance(
+                        &mut first,
+                        true,
+                        t,
+                        &mut x,
+                        tb,
+                        &mut mode,
+                        start,
+                        &mut events,
+                    )
+                    .and_then(|()| {
                         let mut after = |_t: f64, _x: &P::State| second;
-                        integ.advance(&mut after, true, tb, &xb, t_next, &mut mode, &mut events)
+                        let m = &mut mode;
+                        integ.advance(&mut after, true, tb, &mut x, t_next, m, None, &mut events)
                     })
             } else {
                 let mut u_of = |_t: f64, _x: &P::State| u;
-                integ.advance(&mut u_of, true, t, &x, t_next, &mut mode, &mut events)
+                let start = Some(mode_now);
+                integ.advance(
+                    &mut u_of,
+                    true,
+                    t,
+                    &mut x,
+                    t_next,
+                    &mut mode,
+                    start,
+                    &mut events,
+                )
             };
             match result {
-                Ok(xn) => x = xn,
+                Ok(()) => {}
                 Err(e) => {
                     failure = Some(Failure {
                         t: match e {

@@ -752,14 +752,25 @@ fn cell(x: &WheelsState, i: usize, switch_angle: f64, phase: &[f64; 3]) -> f64 {
     (x[WHEEL_ANGLE + i] + phase[i]) / switch_angle
 }
 
-/// Whether `floor(s)` is odd; false for NaN and the infinities. Below `2^63` in magnitude by
-/// the truncating conversion to `i64` (exact for every double there), corrected by one below
-/// a negative non-integer; every larger double is an even integer. This avoids the two calls
+/// Whether `floor(s)` is odd; false for NaN and the infinities. This avoids the two calls
 /// of the software `floor` that baseline x86-64 makes for `floor(s)` and `floor(s / 2)`, on
-/// the path of every step's mode check.
+/// the path of every step's mode check (three wheels after every step).
+///
+/// Below `2^51` in magnitude, by one addition: `s + 1.5 * 2^52` lies in `[2^52, 2^53]`,
+/// where the doubles are the integers, so the sum is `1.5 * 2^52 + n` with `n` the integer
+/// nearest `s` (the even one on a tie), and as `1.5 * 2^52` is even its last bit is the
+/// parity of `n`; `n - s` is exact, and `floor(s) = n - 1` (the other parity) where `n > s`.
+/// From `2^51` on by the truncating conversion to `i64` (exact for every double below
+/// `2^63`), corrected by one below a negative non-integer; every larger double is an even
+/// integer.
 #[inline]
 fn floor_is_odd(s: f64) -> bool {
-    if s.abs() < 9_223_372_036_854_775_808.0 {
+    const SHIFT: f64 = 6_755_399_441_055_744.0; // 1.5 * 2^52
+    if s.abs() < 2_251_799_813_685_248.0 {
+        let sum = s + SHIFT;
+        let rounded_odd = sum.to_bits() & 1 == 1;
+        rounded_odd != (sum - SHIFT > s)
+    } else if s.abs() < 9_223_372_036_854_775_808.0 {
         let mut k = s as i64;
         if k as f64 > s {
             k -= 1;

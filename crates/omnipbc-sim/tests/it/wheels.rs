@@ -164,6 +164,93 @@ proptest! {
     }
 }
 
+/// The contact rule of `../shared/spec/scenario.md`, by `f64::floor`: wheel `i` on the outer
+/// radius while `floor((phi_i + phase_i) / switch_angle)` is odd (never for NaN and the
+/// infinities, which have no floor).
+fn spec_contact(phi: [f64; 3]) -> ContactMode {
+    let mut bits = 0;
+    for (i, p) in phi.iter().enumerate() {
+        if p.is_finite() && p.floor().rem_euclid(2.0) == 1.0 {
+            bits |= 1 << i;
+        }
+    }
+    ContactMode(bits)
+}
+
+/// `contact_mode` against the rule by `f64::floor`, at wheel angles `phi` (a switch angle of
+/// 1 rad and no phase, so that the cell is `phi_i` itself).
+fn contact_matches_spec(phi: [f64; 3]) -> Result<(), String> {
+    let plant = wheels(Contact::Switched {
+        inner: D_IN,
+        outer: D_OUT,
+        switch_angle: 1.0,
+        phase: [0.0; 3],
+    });
+    let mut x = state([0.0; 3], [0.0; 3]);
+    for i in 0..3 {
+        x[6 + i] = phi[i];
+    }
+    let (got, want) = (plant.contact_mode(&x), spec_contact(phi));
+    if got == want {
+        Ok(())
+    } else {
+        Err(format!("at {phi:?}: {got:?}, the rule gives {want:?}"))
+    }
+}
+
+/// The cell parity where a shortcut could slip: integers and half-integers of both signs,
+/// the neighbours of 0, of 2^51 (where the doubles stop holding halves), of 2^52, 2^53 and
+/// 2^63, the largest doubles, NaN and the infinities.
+#[test]
+fn contact_mode_is_the_floor_rule_at_the_edges() {
+    let mut values = vec![
+        0.0,
+        -0.0,
+        f64::MIN_POSITIVE,
+        5e-324,
+        f64::NAN,
+        f64::INFINITY,
+    ];
+    for k in -6..=6 {
+        values.extend([k as f64, k as f64 + 0.5, k as f64 - 1e-12]);
+    }
+    for e in [51, 52, 53, 62, 63, 64, 1023] {
+        let p = 2f64.powi(e);
+        let mut below = p;
+        let mut above = p;
+        for _ in 0..4 {
+            below = f64::from_bits(below.to_bits() - 1);
+            above = f64::from_bits(above.to_bits() + 1);
+            values.extend([below, above]);
+        }
+        values.extend([p, p - 0.5, p - 1.5, p + 1.0, p + 2.0]);
+    }
+    values.push(f64::MAX);
+    let all: Vec<f64> = values.iter().flat_map(|v| [*v, -*v]).collect();
+    for w in all.chunks(3) {
+        let mut phi = [0.0; 3];
+        phi[..w.len()].copy_from_slice(w);
+        if let Err(e) = contact_matches_spec(phi) {
+            panic!("{e}");
+        }
+        // Each value on each wheel.
+        phi.rotate_left(1);
+        if let Err(e) = contact_matches_spec(phi) {
+            panic!("{e}");
+        }
+    }
+}
+
+proptest! {
+    /// The same over any doubles, and over the angles a run meets.
+    #[test]
+    fn contact_mode_is_the_floor_rule(
+        a in any::<f64>(), b in -1e3..1e3f64, c in -1e17..1e17f64,
+    ) {
+        prop_assert!(contact_matches_spec([a, b, c]).is_ok(), "{:?}", contact_matches_spec([a, b, c]));
+    }
+}
+
 /// The whole paper run on the wheels plant with contact = "average" equals the run on the
 /// nominal plant (eq. 5) to 1e-12, row by row.
 #[test]
