@@ -577,16 +577,18 @@ impl<P: Plant> Integrate<'_, P> {
             }
             checked = false;
             let mode_c = *mode;
-            let (t_new, x_new) = match &mut self.stepper {
+            // The step's end and the state there (the state written once, not through a pair).
+            let t_new;
+            let x_new = match &mut self.stepper {
                 Stepper::Fixed { .. } => {
-                    let target = if i >= n_rk4 {
+                    t_new = if i >= n_rk4 {
                         t1
                     } else {
                         t0 + (t1 - t0) * i / n_rk4
                     };
-                    let h = target - t;
+                    let h = t_new - t;
                     self.stats.accepted_steps += 1;
-                    (target, self.trial(u_of, held, mode_c, t, x, h))
+                    self.trial(u_of, held, mode_c, t, x, h)
                 }
                 Stepper::Dopri5(d) => {
                     let evals = &mut self.stats.derivative_evaluations;
@@ -595,10 +597,11 @@ impl<P: Plant> Integrate<'_, P> {
                         let u = u_of(tt, xx);
                         plant.derivative(tt, xx, mode_c, &u)
                     };
-                    let r = d.step(&mut f, t, x, t1)?;
+                    let (t_end, x_end) = d.step(&mut f, t, x, t1)?;
                     self.stats.accepted_steps = d.accepted;
                     self.stats.rejected_steps = d.rejected;
-                    r
+                    t_new = t_end;
+                    x_end
                 }
             };
             if !x_new.is_finite() {
