@@ -152,13 +152,38 @@ fn the_wheels_step_with_inductance_is_the_general_step() {
     );
 }
 
+/// The contract's rule by `f64::floor` and `rem_euclid`: outer while the floor is odd,
+/// inner for NaN and the infinities (which have no floor).
+fn floor_is_odd(s: f64) -> bool {
+    let k = s.floor();
+    k.is_finite() && k.rem_euclid(2.0) == 1.0
+}
+
+/// Wheel 1's contact at the wheel angle `s` (switch angle 1 rad, so the cell is `s` itself).
+fn wheel_1_outer(p: &WheelsPlant, s: f64) -> bool {
+    let mut x = WheelsState::zeros();
+    x[state::WHEEL_ANGLE] = s;
+    p.contact_mode(&x).outer(0)
+}
+
 /// The contact rule of the contract, `floor((phi_i + phase_i) / switch_angle)` odd = outer,
 /// against `f64::floor` and `rem_euclid` at the edges: integers, either side of them, -0, the
-/// largest odd doubles, beyond 2^63, NaN and the infinities (on neither: inner).
+/// largest odd doubles, the neighbours of 2^51 (where the doubles stop holding halves and the
+/// plant's parity by rounding ends), 2^52 and 2^53, beyond 2^63, NaN and the infinities (on
+/// neither: inner).
 #[test]
 fn the_contact_rule_is_the_parity_of_the_floor() {
     let p = switched_wheels(1.0);
     let two53 = 9_007_199_254_740_992.0f64;
+    let mut near = Vec::new();
+    for e in [51, 52, 53] {
+        let (mut below, mut above) = (2f64.powi(e), 2f64.powi(e));
+        for _ in 0..4 {
+            below = f64::from_bits(below.to_bits() - 1);
+            above = f64::from_bits(above.to_bits() + 1);
+            near.extend([below, above, -below, -above]);
+        }
+    }
     let values = [
         0.0,
         -0.0,
@@ -180,12 +205,23 @@ fn the_contact_rule_is_the_parity_of_the_floor() {
         f64::NAN,
         f64::INFINITY,
         f64::NEG_INFINITY,
+        5e-324,
+        -5e-324,
     ];
-    for s in values {
-        let mut x = WheelsState::zeros();
-        x[state::WHEEL_ANGLE] = s;
-        let k = s.floor();
-        let expected = k.is_finite() && k.rem_euclid(2.0) == 1.0;
-        assert_eq!(p.contact_mode(&x).outer(0), expected, "phi = {s:e}");
+    for s in values.into_iter().chain(near) {
+        assert_eq!(wheel_1_outer(&p, s), floor_is_odd(s), "phi = {s:e}");
+    }
+}
+
+proptest! {
+    /// The same over any double, and over the wheel angles of runs.
+    #[test]
+    fn the_contact_rule_is_the_parity_of_the_floor_anywhere(
+        a in any::<f64>(), b in -1e3..1e3f64, c in -1e17..1e17f64,
+    ) {
+        let p = switched_wheels(1.0);
+        for s in [a, b, c] {
+            prop_assert_eq!(wheel_1_outer(&p, s), floor_is_odd(s), "phi = {:e}", s);
+        }
     }
 }
