@@ -516,8 +516,9 @@ impl<P: Plant> Integrate<'_, P> {
     /// mode change ([`Plant::next_mode`]) as an event; `x` and `mode` are the state and the
     /// mode at `t1` on return (on an error, where it stopped). `held`: the
     /// voltage `u_of` returns does not depend on `(t, x)` (a sampled controller's hold).
-    /// `start`: what [`Plant::next_mode`] gives at `(t0, x0)` from `mode` under that held
-    /// voltage, where the caller has asked already (the loop does, for its row).
+    /// `start`: what [`Plant::next_mode`] gives at `(t0, x)` from `mode` under that held
+    /// voltage, where the caller has asked already (the loop does, for its row); `None`
+    /// when the voltage is not held.
     #[allow(clippy::too_many_arguments)]
     fn advance(
         &mut self,
@@ -530,6 +531,10 @@ impl<P: Plant> Integrate<'_, P> {
         mut start: Option<P::Mode>,
         events: &mut Vec<Event<P::Mode>>,
     ) -> Result<(), IntegrationError> {
+        debug_assert!(
+            held || start.is_none(),
+            "a start mode without a held voltage"
+        );
         let mut t = t0;
         let n_rk4 = match self.stepper {
             Stepper::Fixed { step, .. } => ((t1 - t0) / step - 1e-9).ceil().max(1.0),
@@ -563,8 +568,8 @@ impl<P: Plant> Integrate<'_, P> {
             // asked again rather than reused.
             if !(held && checked) {
                 let now = match start.take() {
-                    Some(now) if held => now,
-                    _ => next(u_of, t, x, *mode),
+                    Some(now) => now,
+                    None => next(u_of, t, x, *mode),
                 };
                 if now != *mode {
                     events.push(Event {
@@ -840,8 +845,16 @@ where
                     )
                     .and_then(|()| {
                         let mut after = |_t: f64, _x: &P::State| second;
-                        let m = &mut mode;
-                        integ.advance(&mut after, true, tb, &mut x, t_next, m, None, &mut events)
+                        integ.advance(
+                            &mut after,
+                            true,
+                            tb,
+                            &mut x,
+                            t_next,
+                            &mut mode,
+                            None,
+                            &mut events,
+                        )
                     })
             } else {
                 let mut u_of = |_t: f64, _x: &P::State| u;
